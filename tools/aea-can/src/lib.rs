@@ -1,0 +1,1 @@
+//! CAN backends and the userspace CAN segment.

@@ -1,0 +1,40 @@
+//! `aea`: the command line of the aea-hil rig.
+//!
+//! Exit status: 0 on success, 2 on bad input (one clear line on stderr:
+//! file, field, what was expected), 1 on any other failure.
+
+mod cmd;
+mod error;
+
+use clap::{Parser, Subcommand};
+use error::CliError;
+
+/// aea-hil: a hardware-in-the-loop rig for the EMS of an all-electric aircraft.
+#[derive(Parser, Debug)]
+#[command(name = "aea", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Worst-case bus load of the DBC's periodic traffic.
+    Busload(cmd::busload::Args),
+}
+
+fn main() {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // clap prints help/version to stdout with exit 0 and usage errors with exit 2.
+            e.exit();
+        }
+    };
+    let result = match cli.command {
+        Command::Busload(args) => cmd::busload::run(&args),
+    };
+    if let Err(e) = result {
+        std::process::exit(e.report());
+    }
+}

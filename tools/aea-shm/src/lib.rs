@@ -1,0 +1,1 @@
+//! iceoryx2 shared-memory services of the rig.

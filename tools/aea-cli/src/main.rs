@@ -7,7 +7,6 @@ mod cmd;
 mod error;
 
 use clap::{Parser, Subcommand};
-use error::CliError;
 
 /// aea-hil: a hardware-in-the-loop rig for the EMS of an all-electric aircraft.
 #[derive(Parser, Debug)]

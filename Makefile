@@ -1,0 +1,60 @@
+# The front door of aea-hil. `make test` is the one test command (CI runs it via .ci/run).
+SHELL := /bin/bash
+.ONESHELL:
+.SHELLFLAGS := -eu -o pipefail -c
+
+VENV        := .venv
+PY          := $(VENV)/bin/python
+SCENARIO    ?= scenarios/paper.toml
+export CARGO_TERM_COLOR ?= never
+
+.PHONY: all run test deps venv fmt-check clippy cargo-test build-test-bins pytest vm-test bench clean
+
+all: test
+
+## The main job: a whole HIL run of the paper scenario on the embedded userspace CAN bus.
+run:
+	cargo run --release -p aea-cli --bin aea -- run $(SCENARIO)
+
+## Every test, Rust and Python: what CI runs.
+test: deps venv fmt-check clippy cargo-test build-test-bins pytest vm-test
+	@echo "make test: all checks passed"
+
+## System packages the tests need (idempotent; skips what is installed).
+deps:
+	scripts/install-deps.sh
+
+## The Python virtual environment of the pytest suite, from PyPI.
+venv: $(VENV)/.installed
+$(VENV)/.installed: hil_tests/requirements.txt
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r hil_tests/requirements.txt
+	touch $@
+
+fmt-check:
+	cargo fmt --all --check
+
+clippy:
+	cargo clippy --workspace --all-targets -- -D warnings
+
+cargo-test:
+	cargo test --workspace
+
+## The binaries the pytest suite drives as separate processes.
+build-test-bins:
+	cargo build --workspace --bins --examples
+
+pytest: venv build-test-bins
+	$(PY) -m pytest -q hil_tests
+
+## SocketCAN against a real kernel vcan0 in a throw-away QEMU VM (see scripts/vm/).
+vm-test:
+	if [ -x scripts/vm/run-vm-tests.sh ]; then scripts/vm/run-vm-tests.sh; else echo "vm-test: scripts/vm/run-vm-tests.sh not present, skipped"; fi
+
+bench:
+	if [ -x scripts/bench.sh ]; then scripts/bench.sh; else cargo bench --workspace; fi
+
+clean:
+	cargo clean
+	rm -rf $(VENV) runs

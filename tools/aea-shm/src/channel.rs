@@ -23,6 +23,8 @@ const EVENT_SAMPLE: usize = 1;
 /// Event id iceoryx2 sends to the listeners of a service when the node of one of its
 /// notifiers is found dead and cleaned up.
 const EVENT_NOTIFIER_DEAD: usize = 2;
+/// Event id iceoryx2 sends when a notifier is created (a publisher appeared).
+const EVENT_NOTIFIER_CREATED: usize = 3;
 /// Largest event id used.
 const EVENT_ID_MAX: usize = 7;
 /// Notifiers and listeners per event service.
@@ -160,6 +162,7 @@ fn open_services<T: Payload>(
         .max_listeners(EVENT_MAX_PORTS)
         .event_id_max_value(EVENT_ID_MAX)
         .notifier_dead_event(EventId::new(EVENT_NOTIFIER_DEAD))
+        .notifier_created_event(EventId::new(EVENT_NOTIFIER_CREATED))
         .open_or_create()
         .map_err(|e| service_err(format!("event: {e:?}")))?;
     Ok((service, pubsub, event))
@@ -277,6 +280,7 @@ pub struct Subscriber<T: Payload> {
     liveness_interval: Duration,
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
     listener: Listener<ipc::Service>,
+    pubsub: PubSubFactory<T>,
     dead_notifier_seen: bool,
 }
 
@@ -302,6 +306,7 @@ impl<T: Payload> Subscriber<T> {
             liveness_interval: rig.options().liveness_interval,
             subscriber,
             listener,
+            pubsub,
             dead_notifier_seen: false,
         })
     }
@@ -309,6 +314,41 @@ impl<T: Payload> Subscriber<T> {
     /// The iceoryx2 service name.
     pub fn service(&self) -> &str {
         &self.service
+    }
+
+    /// Number of publishers on the channel now.
+    pub fn publishers(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_publishers()
+    }
+
+    /// Blocks until the channel has a publisher and this subscriber is connected to it, at
+    /// most `timeout`; `Ok(false)` on timeout.
+    ///
+    /// Until a subscriber is connected, a publisher can only fill the subscriber's buffer; once
+    /// it is full, iceoryx2 drops further samples for that subscriber (so that a publisher never
+    /// blocks on a subscriber that may never come). The telemetry channel's no-drop guarantee
+    /// therefore starts here: the recorder calls this before it tells the plant it is ready
+    /// (before it creates its [`LockstepFollower`](crate::LockstepFollower)).
+    pub fn wait_for_publisher(&mut self, timeout: Duration) -> Result<bool, ReceiveError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.subscriber
+                .update_connections()
+                .map_err(|e| ReceiveError::Receive {
+                    service: self.service.clone(),
+                    reason: format!("update_connections: {e:?}"),
+                })?;
+            if self.publishers() > 0 {
+                return Ok(true);
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(false);
+            }
+            // Woken when a publisher's notifier is created; a liveness interval at most.
+            // (A dead notifier seen here stays latched for the next receive.)
+            self.wait_slice((deadline - now).min(self.liveness_interval))?;
+        }
     }
 
     /// Takes the oldest unread sample, if there is one. Never blocks.
@@ -373,27 +413,7 @@ impl<T: Payload> Subscriber<T> {
                 return Ok(None);
             }
             let slice = (deadline - now).min(self.liveness_interval);
-            let mut dead = false;
-            let woken = self
-                .listener
-                .timed_wait(
-                    |activation| {
-                        if activation.id == EventId::new(EVENT_NOTIFIER_DEAD) {
-                            dead = true;
-                        }
-                    },
-                    slice,
-                )
-                .map_err(|e| match e {
-                    ListenerWaitError::InterruptSignal => ReceiveError::Interrupted {
-                        service: self.service.clone(),
-                    },
-                    e => ReceiveError::Wait {
-                        service: self.service.clone(),
-                        reason: format!("{e:?}"),
-                    },
-                })?;
-            self.dead_notifier_seen |= dead;
+            let woken = self.wait_slice(slice)?;
             if woken == 0 && Instant::now() < deadline {
                 // A whole liveness interval without a sound: is anyone dead?
                 let peers = self.dead_peers()?;
@@ -405,6 +425,33 @@ impl<T: Payload> Subscriber<T> {
                 }
             }
         }
+    }
+
+    /// Blocks on the channel's event for at most `slice`, draining every pending notification;
+    /// returns how many there were (0: the slice ran out).
+    fn wait_slice(&mut self, slice: Duration) -> Result<u64, ReceiveError> {
+        let mut dead = false;
+        let woken = self
+            .listener
+            .timed_wait(
+                |activation| {
+                    if activation.id == EventId::new(EVENT_NOTIFIER_DEAD) {
+                        dead = true;
+                    }
+                },
+                slice,
+            )
+            .map_err(|e| match e {
+                ListenerWaitError::InterruptSignal => ReceiveError::Interrupted {
+                    service: self.service.clone(),
+                },
+                e => ReceiveError::Wait {
+                    service: self.service.clone(),
+                    reason: format!("{e:?}"),
+                },
+            })?;
+        self.dead_notifier_seen |= dead;
+        Ok(woken)
     }
 
     fn dead_peers(&self) -> Result<Vec<String>, ReceiveError> {

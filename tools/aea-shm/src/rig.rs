@@ -172,9 +172,16 @@ impl Rig {
     }
 
     /// [`Rig::open`] with explicit options.
+    ///
+    /// The first call sets iceoryx2's process-wide log level to `error`, unless the
+    /// environment variable `IOX2_LOG_LEVEL` says otherwise.
     pub fn open_with(instance: &str, role: &str, options: RigOptions) -> Result<Self, OpenError> {
         check_name("instance", instance)?;
         check_name("role", role)?;
+        static LOG_LEVEL: std::sync::Once = std::sync::Once::new();
+        // iceoryx2 warns on stderr about things that are normal here (no config file, the
+        // stale resources we remove on purpose); `IOX2_LOG_LEVEL=warn` brings them back.
+        LOG_LEVEL.call_once(|| set_log_level_from_env_or(LogLevel::Error));
         let dev_shm = dev_shm_space();
         if let Some(space) = dev_shm {
             if space.available_bytes < options.min_dev_shm_bytes {

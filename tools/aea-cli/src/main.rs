@@ -20,6 +20,8 @@ struct Cli {
 enum Command {
     /// Worst-case bus load of the DBC's periodic traffic.
     Busload(cmd::busload::Args),
+    /// The userspace CAN segment alone (a socketcand-protocol server).
+    Hub(cmd::hub::Args),
 }
 
 fn main() {
@@ -32,6 +34,7 @@ fn main() {
     };
     let result = match cli.command {
         Command::Busload(args) => cmd::busload::run(&args),
+        Command::Hub(args) => cmd::hub::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

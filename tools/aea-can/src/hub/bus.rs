@@ -268,7 +268,8 @@ impl Bus {
     /// A frame enters the bus: delivered at once, or queued for the wire.
     fn submit(&mut self, p: Pending, now: Instant) {
         if self.bitrate.is_none() {
-            self.deliver(p, now, now);
+            let arrived = p.arrived;
+            self.deliver(p, arrived, now);
             return;
         }
         self.fifos.entry(p.node).or_default().push_back(p);

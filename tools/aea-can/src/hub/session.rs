@@ -288,7 +288,7 @@ struct Reader {
 fn clean(s: &str) -> String {
     let s: String = s
         .chars()
-        .take(80)
+        .take(200)
         .map(|c| {
             if c == '<' || c == '>' || c.is_control() {
                 '?'

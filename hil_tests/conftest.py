@@ -38,3 +38,62 @@ def vectors_bin() -> pathlib.Path:
 @pytest.fixture(scope="session")
 def dbc_path() -> pathlib.Path:
     return DBC
+
+
+class HubProcess:
+    """A running `aea hub` (see the `start_hub` fixture)."""
+
+    def __init__(self, proc: subprocess.Popen, host: str, port: int, channel: str):
+        self.proc, self.host, self.port, self.channel = proc, host, port, channel
+        self.final_stats = ""
+
+    @property
+    def url(self) -> str:
+        return f"socketcand://{self.host}:{self.port}/{self.channel}"
+
+    def bus(self, **kwargs):
+        """A python-can client of this hub, through python-can's own socketcand interface."""
+        import can
+
+        return can.Bus(interface="socketcand", host=self.host, port=self.port, channel=self.channel, **kwargs)
+
+    def stop(self) -> str:
+        """SIGTERM, then the final statistics the hub printed on stderr."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            _, err = self.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            _, err = self.proc.communicate()
+        self.final_stats = err or ""
+        return self.final_stats
+
+
+@pytest.fixture
+def start_hub(aea_bin):
+    """Factory: `start_hub("--bitrate", "500000")` runs `aea hub --listen 127.0.0.1:0 ...`,
+    waits for its ready line (no sleeps) and returns a HubProcess; all are stopped at teardown."""
+    import re
+
+    hubs = []
+
+    def start(*args: str) -> HubProcess:
+        proc = subprocess.Popen(
+            [str(aea_bin), "hub", "--listen", "127.0.0.1:0", *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        line = proc.stdout.readline()
+        m = re.match(r"aea hub: listening on ([0-9.]+):(\d+) channel (\S+)", line)
+        if not m:
+            proc.kill()
+            raise RuntimeError(f"aea hub did not start: {line!r} {proc.stderr.read()}")
+        hub = HubProcess(proc, m.group(1), int(m.group(2)), m.group(3))
+        hubs.append(hub)
+        return hub
+
+    yield start
+    for h in hubs:
+        h.stop()

@@ -68,6 +68,10 @@ pub struct HubConfig {
     pub max_message_len: usize,
     /// Bytes outside `< >` accepted in a row before the client is cut off.
     pub max_garbage_run: usize,
+    /// Kernel send buffer of each client socket (SO_SNDBUF), so that a stuck
+    /// client holds a bounded backlog in the kernel too (autotuning would let
+    /// it grow to megabytes of stale frames). None: the kernel's autotuning.
+    pub client_sndbuf_bytes: Option<usize>,
 }
 
 impl Default for HubConfig {
@@ -83,6 +87,7 @@ impl Default for HubConfig {
             handshake_grace: Duration::from_millis(50),
             max_message_len: 1024,
             max_garbage_run: 4096,
+            client_sndbuf_bytes: Some(128 * 1024),
         }
     }
 }

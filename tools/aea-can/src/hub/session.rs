@@ -153,6 +153,9 @@ pub(crate) fn spawn(
     registry: Registry,
 ) -> std::io::Result<Arc<ClientShared>> {
     stream.set_nodelay(true)?;
+    if let Some(bytes) = config.client_sndbuf_bytes {
+        set_sndbuf(&stream, bytes);
+    }
     let peer = stream
         .peer_addr()
         .map(|a| a.to_string())
@@ -206,6 +209,26 @@ pub(crate) fn spawn(
         .spawn(move || reader.run())?;
     Ok(shared)
 }
+
+#[cfg(target_os = "linux")]
+fn set_sndbuf(stream: &TcpStream, bytes: usize) {
+    use std::os::fd::AsRawFd;
+    let v: libc::c_int = bytes.min(i32::MAX as usize) as libc::c_int;
+    // SAFETY: the fd is open (owned by `stream`, borrowed for the call); the
+    // option value points to a c_int that lives across the call, and its size is passed.
+    unsafe {
+        libc::setsockopt(
+            stream.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_SNDBUF,
+            (&v as *const libc::c_int).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn set_sndbuf(_stream: &TcpStream, _bytes: usize) {}
 
 /// Batch limit of one socket write.
 const WRITE_BATCH: usize = 32 * 1024;
@@ -325,12 +348,12 @@ impl Reader {
                         garbage_run += k;
                         if garbage_run > self.max_garbage_run {
                             self.cut_off(&format!(
-                                "more than {} bytes outside < >, closing",
+                                "more than {} bytes outside any message, closing",
                                 self.max_garbage_run
                             ));
                             break 'outer;
                         }
-                        if !self.reply(format!("< error ignored {k} bytes outside < > >")) {
+                        if !self.reply(format!("< error ignored {k} bytes outside any message >")) {
                             break 'outer;
                         }
                     }

@@ -16,7 +16,7 @@ use iceoryx2::prelude::*;
 
 use crate::error::{OpenError, PublishError, ReceiveError};
 use crate::payload::{AnalogSample, ClockTick, StepAck, TelemetryRecord};
-use crate::rig::{Rig, remove_stale_resources};
+use crate::rig::{Rig, Svc, remove_stale_resources};
 
 /// Event id sent after every sample.
 const EVENT_SAMPLE: usize = 1;
@@ -129,9 +129,8 @@ impl Payload for TelemetryRecord {
     };
 }
 
-type PubSubFactory<T> =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
-type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+type PubSubFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>;
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Svc>;
 
 fn open_services<T: Payload>(
     rig: &Rig,
@@ -173,8 +172,8 @@ fn open_services<T: Payload>(
 pub struct Publisher<T: Payload> {
     service: String,
     backpressure_limit: Duration,
-    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    publisher: iceoryx2::port::publisher::Publisher<Svc, T, ()>,
+    notifier: Notifier<Svc>,
 }
 
 impl<T: Payload> Publisher<T> {
@@ -278,8 +277,8 @@ pub struct Subscriber<T: Payload> {
     service: String,
     peer_prefix: String,
     liveness_interval: Duration,
-    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Svc, T, ()>,
+    listener: Listener<Svc>,
     pubsub: PubSubFactory<T>,
     dead_notifier_seen: bool,
 }

@@ -47,3 +47,16 @@ pub use rig::{
     DEFAULT_INSTANCE, DeadNode, DevShmSpace, MAX_NAME_LEN, NAME_PREFIX, Rig, RigOptions,
     dev_shm_space, remove_stale_resources,
 };
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn handles_are_send() {
+        fn is_send<T: Send>() {}
+        is_send::<crate::Rig>();
+        is_send::<crate::Publisher<crate::TelemetryRecord>>();
+        is_send::<crate::Subscriber<crate::AnalogSample>>();
+        is_send::<crate::LockstepLeader>();
+        is_send::<crate::LockstepFollower>();
+    }
+}

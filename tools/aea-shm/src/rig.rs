@@ -11,6 +11,10 @@ use crate::channel::{Publisher, Subscriber};
 use crate::error::OpenError;
 use crate::payload::{AnalogSample, TelemetryRecord};
 
+/// The iceoryx2 service variant: inter-process, with thread-safe ports (a mutex per port,
+/// uncontended in normal use) so that ports can move to the thread that uses them.
+pub(crate) type Svc = ipc_threadsafe::Service;
+
 /// Prefix of every service and node name of this crate.
 pub const NAME_PREFIX: &str = "aea-hil";
 
@@ -104,7 +108,7 @@ pub struct DeadNode {
 /// dead-notifier event.
 pub fn remove_stale_resources(name_prefix: &str) -> Result<Vec<DeadNode>, OpenError> {
     let mut found = Vec::new();
-    Node::<ipc::Service>::list(Config::global_config(), |state| {
+    Node::<Svc>::list(Config::global_config(), |state| {
         if let NodeState::Dead(view) = state {
             let (name, pid) = match view.details() {
                 Some(d) => (d.name().as_str().to_owned(), Some(d.process_id().value())),
@@ -148,14 +152,13 @@ fn check_name(what: &'static str, name: &str) -> Result<(), OpenError> {
 ///
 /// Every service name is `aea-hil/<instance>/<channel>` and every node name
 /// `aea-hil/<instance>/<role>`, so rigs with different instance names run side by side on
-/// one machine. Not `Send`: create it, and the ports made from it, on the thread that uses
-/// them.
+/// one machine. The rig and its ports are `Send`.
 #[derive(Debug)]
 pub struct Rig {
     instance: String,
     role: String,
     options: RigOptions,
-    node: Node<ipc::Service>,
+    node: Node<Svc>,
     stale_removed: Vec<DeadNode>,
     dev_shm: Option<DevShmSpace>,
 }
@@ -216,7 +219,7 @@ impl Rig {
             .name(&name)
             // The processes of the rig handle their own signals (Ctrl-C of `aea run`).
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+            .create::<Svc>()
             .map_err(|e| OpenError::Node {
                 name: node_name.clone(),
                 reason: format!("{e:?}"),
@@ -302,7 +305,7 @@ impl Rig {
         self.subscriber()
     }
 
-    pub(crate) fn node(&self) -> &Node<ipc::Service> {
+    pub(crate) fn node(&self) -> &Node<Svc> {
         &self.node
     }
 

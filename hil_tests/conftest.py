@@ -97,3 +97,12 @@ def start_hub(aea_bin):
     yield start
     for h in hubs:
         h.stop()
+
+
+@pytest.fixture(scope="session")
+def can_echo_bin() -> pathlib.Path:
+    """aea-can's responder example on any backend URL (env CAN_ECHO_BIN overrides)."""
+    env = os.environ.get("CAN_ECHO_BIN")
+    if env:
+        return pathlib.Path(env)
+    return _binary(TARGET_DIR / "debug" / "examples" / "can_echo", ["-p", "aea-can", "--example", "can_echo"])

@@ -370,3 +370,40 @@ def test_arbitration_lowest_id_wins_among_pending(start_hub):
     assert got == [0x700, 0x100, 0x300]
     for x in (*nodes, rx):
         x.shutdown()
+
+
+def echo_exchange(can_echo_bin, url: str, open_bus, reply_timeout: float = RECV_TIMEOUT_S):
+    """python-can (through `open_bus`) against our Rust backend at `url`:
+    the `can_echo` example answers every frame with id + 1 and inverted data."""
+    import subprocess
+
+    frames = []
+    for ident, ext in [(0x000, False), (0x123, False), (0x7FE, False), (0x0, True), (0x1ABCDEF0, True), (0x1FFFFFFE, True)]:
+        for dlc in range(9):
+            frames.append(can.Message(arbitration_id=ident, is_extended_id=ext, data=bytes(range(0x10 * dlc, 0x10 * dlc + dlc))))
+    proc = subprocess.Popen([str(can_echo_bin), url, str(len(frames)), "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bus = open_bus()
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("can_echo: ready"), (line, proc.stderr.read() if proc.poll() is not None else "")
+        for m in frames:
+            bus.send(m)
+            r = bus.recv(reply_timeout)
+            while r is not None and r.arbitration_id == 0x1FFFFFF0:
+                r = bus.recv(reply_timeout)
+            assert r is not None, f"no reply to {m}"
+            assert r.arbitration_id == m.arbitration_id + 1 and r.is_extended_id == m.is_extended_id, (m, r)
+            assert bytes(r.data) == bytes(b ^ 0xFF for b in m.data), (m, r)
+        out, err = proc.communicate(timeout=30)
+        assert proc.returncode == 0, err
+        assert f"echoed {len(frames)}" in out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        bus.shutdown()
+
+
+def test_python_can_exchanges_with_our_socketcand_backend(start_hub, can_echo_bin):
+    hub = start_hub()
+    echo_exchange(can_echo_bin, hub.url, hub.bus)

@@ -2,7 +2,8 @@
  * (-nostdlib -ffreestanding): any std/libc symbol the firmware needed would
  * fail the link. The only symbols supplied here are the memory primitives
  * that rustc's codegen may call on any target. On x86_64 Linux the program
- * also runs: it exits with the probe's result (ECS mode * 16 + shed level).
+ * also runs: it exits with the probe's result (ECS mode * 16 + shed level)
+ * for the strategy chosen by -DPROBE_STRATEGY.
  * Built and run by ems_firmware/tests/nostd_probe.rs. */
 #include <stddef.h>
 #include <stdint.h>
@@ -50,16 +51,17 @@ static void sys_exit(int code) {
     }
 }
 
+#ifndef PROBE_STRATEGY
+#define PROBE_STRATEGY 0 /* 0 paper, 1 predictive */
+#endif
+
 /* 200 control periods of 10 ms at 450 A on 270 V (121.5 kW, above 105 kW). */
 __attribute__((force_align_arg_pointer)) void _start(void) {
-    int32_t paper = ems_probe_run(0, 200, 450.0f);
-    int32_t predictive = ems_probe_run(1, 200, 450.0f);
+    int32_t r = ems_probe_run(PROBE_STRATEGY, 200, 450.0f);
     int code;
-    if (paper < 0 || predictive < 0 || ems_probe_state_size() == 0)
+    if (r < 0 || ems_probe_state_size() == 0)
         code = 255;
-    else if (paper != predictive)
-        code = 254;
     else
-        code = (int)(paper & 0x7f);
+        code = (int)(r & 0x7f);
     sys_exit(code);
 }

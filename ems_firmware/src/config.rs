@@ -107,15 +107,39 @@ impl Default for PriorityOrder {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PredictiveConfig {
     /// Look-ahead of the predicted power `P + max(dP/dt, 0) * horizon`.
-    /// Default 300 ms: the rise time of an actuator power peak (FCS, 20 kW)
-    /// is a few hundred ms; longer horizons over-react to noise.
+    /// Default 100 ms: on the stand-in plant (actuator ramps of 16 kW in
+    /// 0.3 s) 200-300 ms over-shed on every manoeuvre (about 70 % more
+    /// switchings) without lowering the peak, 50 ms lets the peak past the
+    /// threshold.
     pub horizon_us: u32,
-    /// The predicted power is held this far below the threshold. Default
-    /// 1.5 kW: absorbs the estimation error of one shed action.
+    /// Shedding starts when the predicted power exceeds `threshold -
+    /// target_margin`. Default 0.5 kW: the prediction already leads the
+    /// measurement; a larger margin sheds for transients that would have
+    /// stayed under the threshold.
     pub target_margin_kw: f32,
+    /// One shed action removes the estimated excess plus this band, so a slow
+    /// ramp (IPS warming, ECS lag) costs one action, not one per step.
+    /// Default 2 kW.
+    pub shed_band_kw: f32,
+    /// Channels whose full power is below this are faded straight to their
+    /// floor and restored straight to full (partial steps of a 1 kW load are
+    /// switchings for nothing). Default 5 kW.
+    pub partial_min_kw: f32,
+    /// Switch-on guard: a channel that is idle now (off, or drawing under 10 %
+    /// of its nominal power) but commanded above its floor would add up to
+    /// its nominal power in one step when its system switches it on (IPS
+    /// enabling, de-icing zone rotation). When the predicted power plus those
+    /// steps exceeds `threshold - target_margin`, the idle channels are
+    /// pre-faded in priority order. Default on.
+    pub switch_on_guard: bool,
     /// Extra headroom required before the ECS is raised, on top of the
-    /// expected increase of the next mode and the hysteresis. Default 3 kW.
+    /// expected increase of the next mode and the hysteresis. Default 8 kW:
+    /// room for the actuator transients (FCS 4 kW continuous, 20 kW peak),
+    /// so that a raise does not turn the next manoeuvre into an overload.
     pub raise_reserve_kw: f32,
+    /// Extra headroom required before a load is re-energised, on top of its
+    /// estimated increase and the hysteresis. Default 0 kW.
+    pub restore_reserve_kw: f32,
     /// Partial fades and restores are quantised to this fraction step, so a
     /// channel never moves by less. Default 0.1.
     pub fraction_step: f32,
@@ -124,9 +148,13 @@ pub struct PredictiveConfig {
 impl Default for PredictiveConfig {
     fn default() -> Self {
         PredictiveConfig {
-            horizon_us: 300_000,
-            target_margin_kw: 1.5,
-            raise_reserve_kw: 3.0,
+            horizon_us: 100_000,
+            target_margin_kw: 0.5,
+            shed_band_kw: 2.0,
+            partial_min_kw: 5.0,
+            switch_on_guard: true,
+            raise_reserve_kw: 8.0,
+            restore_reserve_kw: 0.0,
             fraction_step: 0.1,
         }
     }
@@ -177,13 +205,15 @@ pub struct EmsConfig {
     /// The shedding order, first shed first.
     pub priority: PriorityOrder,
     /// Full-supply power of each sheddable channel, by channel index, used
-    /// when its measurement is missing and to estimate a restore. Default
-    /// Table 3 peaks: A 3, B 2, C 1 kW, IPS 50 kW shared equally by the 4 IPS
-    /// channels (the split is an assumption).
+    /// when its measurement is missing or the channel is idle, to estimate a
+    /// restore and by the switch-on guard. Default Table 3: A 3, B 2, C 1 kW;
+    /// IPS 35 kW continuous = parting strips 20 kW + one de-icing zone 15 kW,
+    /// 50 kW peak = strips + two zones (the split of the plant emulator).
     pub nominal_kw: [f32; SHEDDABLE_COUNT],
     /// Power cap of each ECS mode, FULL first, for the predictive raise check.
-    /// Default 75, 66.25, 57.5, 48.75, 40 kW: paper 3.1, the low-frequency
-    /// action removes up to 35 kW from 75 kW, in 4 equal steps.
+    /// Default 75, 63.75, 54, 46.5, 39.75 kW: 75 kW (Table 3) times the flow
+    /// fraction of each mode in the plant emulator's ECS (1.00, 0.85, 0.72,
+    /// 0.62, 0.53); paper 3.1: the low-frequency action removes up to 35 kW.
     pub ecs_mode_cap_kw: [f32; ECS_MODE_COUNT],
     /// The load assumed when the total cannot be measured or estimated
     /// (generator stale and an SSPC card stale, or generator unavailable).
@@ -221,8 +251,8 @@ impl Default for EmsConfig {
             ecs_dwell_us: 10_000_000,
             ecs_raise_dwell_us: 20_000_000,
             priority: PriorityOrder::default(),
-            nominal_kw: [3.0, 2.0, 1.0, 12.5, 12.5, 12.5, 12.5],
-            ecs_mode_cap_kw: [75.0, 66.25, 57.5, 48.75, 40.0],
+            nominal_kw: [3.0, 2.0, 1.0, 20.0, 15.0, 15.0, 15.0],
+            ecs_mode_cap_kw: [75.0, 63.75, 54.0, 46.5, 39.75],
             worst_case_load_kw: 158.0,
             epgs_loss_kw: 2.0,
             voltage_range_v: (0.0, 400.0),
@@ -414,7 +444,10 @@ impl EmsConfig {
         }
         let p = &self.predictive;
         if !finite_non_negative(p.target_margin_kw)
+            || !finite_non_negative(p.shed_band_kw)
+            || !finite_non_negative(p.partial_min_kw)
             || !finite_non_negative(p.raise_reserve_kw)
+            || !finite_non_negative(p.restore_reserve_kw)
             || !(0.01..=0.5).contains(&p.fraction_step)
         {
             return Err(E::PredictiveParameterInvalid);

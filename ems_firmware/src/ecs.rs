@@ -29,6 +29,8 @@ pub(crate) struct EcsContext<'a> {
     pub now_us: u64,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
+    /// What idle channels would add on switching on (kW; predictive only).
+    pub pending_kw: f32,
     /// Overload, or loads shed without margin to restore them.
     pub pressure: bool,
     /// Number of channels below full supply.
@@ -130,6 +132,7 @@ impl EcsControl {
                 Strategy::PaperThreshold => true,
                 Strategy::Predictive => {
                     ctx.predicted_kw
+                        + ctx.pending_kw
                         + Self::expected_increase_kw(ctx, self.cmd, prev)
                         + cfg.predictive.raise_reserve_kw
                         <= cfg.threshold_kw - cfg.hysteresis_kw

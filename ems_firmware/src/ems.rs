@@ -111,7 +111,15 @@ impl Ems {
         let restore_allowed = available && !health.any_degraded();
 
         let est = self.monitor.update(cfg, inputs, &health);
-        let rising = est.rate_kw_per_s.max(0.0);
+        // A restore is a step up of the EMS's own making: the rate it causes
+        // says nothing about the loads, so the positive rate is blanked for
+        // three rate-filter time constants after it.
+        let blank_us = u64::from(cfg.rate_filter_tau_us).saturating_mul(3);
+        let rising = if since(mono_us, self.shedder.last_restore()) < blank_us {
+            0.0
+        } else {
+            est.rate_kw_per_s.max(0.0)
+        };
         let horizon_s = cfg.overload_horizon_us as f32 * 1e-6;
         let projected = est.power_kw + rising * horizon_s;
         let overload = est.power_kw > cfg.threshold_kw || projected > cfg.threshold_kw;
@@ -143,15 +151,26 @@ impl Ems {
             health: &health,
             mono_us,
             now_us,
+            power_kw: est.power_kw,
             predicted_kw,
             shed_wanted,
             margin_held_us,
             restore_allowed,
         };
-        match cfg.strategy {
-            Strategy::PaperThreshold => self.shedder.step_paper(&shed_ctx, &mut self.log),
-            Strategy::Predictive => self.shedder.step_predictive(&shed_ctx, &mut self.log),
-        }
+        let (pending_kw, restore_possible) = match cfg.strategy {
+            Strategy::PaperThreshold => {
+                self.shedder.step_paper(&shed_ctx, &mut self.log);
+                // The paper lowers the ECS for as long as loads stay shed.
+                (0.0, false)
+            }
+            Strategy::Predictive => {
+                self.shedder.step_predictive(&shed_ctx, &mut self.log);
+                (
+                    self.shedder.pending_switch_on_kw(&shed_ctx),
+                    margin && self.shedder.predictive_restore_possible(&shed_ctx),
+                )
+            }
+        };
         let supply = self.shedder.supply();
         let shed_count = supply.shed_count();
 
@@ -163,7 +182,8 @@ impl Ems {
             mono_us,
             now_us,
             predicted_kw,
-            pressure: shed_wanted || (shed_count > 0 && !margin),
+            pending_kw,
+            pressure: shed_wanted || (shed_count > 0 && !restore_possible),
             shed_count,
             margin_held_us,
             last_restore: self.shedder.last_restore(),

@@ -6,7 +6,7 @@
 //! channel's floor: no path here can toggle an SSPC faster than
 //! `sspc_dwell_us` or fade an IPS channel below 50 %.
 
-use crate::channels::{SHEDDABLE_COUNT, SheddableChannel, SupplyFraction};
+use crate::channels::{SHEDDABLE_COUNT, SheddableChannel, SspcCard, SspcState, SupplyFraction};
 use crate::config::EmsConfig;
 use crate::events::{EventKind, EventLog};
 use crate::fmath::sqrt;
@@ -21,6 +21,8 @@ pub(crate) struct ShedContext<'a> {
     pub health: &'a GroupHealth,
     pub mono_us: u64,
     pub now_us: u64,
+    /// Power the logic uses (kW).
+    pub power_kw: f32,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
     /// Shedding is wanted (overload, measured or predicted).
@@ -113,7 +115,7 @@ impl Shedder {
     /// The channel's power at full supply (kW): from its measurement and its
     /// command (resistive load, P ~ V^2) when both are usable, else nominal.
     fn full_power_kw(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> f32 {
-        let nominal = ctx.cfg.nominal_kw.get(ch.index()).copied().unwrap_or(0.0);
+        let nominal = nominal_kw(ctx.cfg, ch);
         let f = self.supply.get(ch).get();
         let m = ctx.inputs.load(ch.channel());
         if ctx.health.of_card(ch.channel().card()).is_ok() && f > 0.05 && m.power_kw > 0.0 {
@@ -165,83 +167,246 @@ impl Shedder {
         }
     }
 
-    /// The predictive high-frequency action: shed the estimated excess of the
-    /// predicted power over `threshold - target_margin` in one action, whole
-    /// channels first in priority order, the last one partially (quantised);
-    /// restore one channel per restore dwell, only as far as the estimated
-    /// headroom under `threshold - hysteresis` allows.
+    /// Whether `ch` is idle: commanded above its floor but off, or drawing
+    /// under 10 % of its nominal power at its command, on a healthy card. Its
+    /// system may switch it on at any time: a step of up to its nominal power.
+    fn idle(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> bool {
+        let cmd = self.supply.get(ch);
+        if cmd <= ch.floor() || !ctx.health.of_card(ch.channel().card()).is_ok() {
+            return false;
+        }
+        let m = ctx.inputs.load(ch.channel());
+        let f = cmd.get();
+        match m.state {
+            SspcState::Off => true,
+            SspcState::On | SspcState::Faded => m.power_kw < 0.1 * nominal_kw(ctx.cfg, ch) * f * f,
+            _ => false,
+        }
+    }
+
+    /// What idle systems could add in one step when they switch on (kW): a
+    /// card whose sheddable channels are all idle (or at their floor with
+    /// nothing drawn) is a system that is off, and it switches on as a whole
+    /// (IPS enabling: parting strips and a zone at once), so the sum of its
+    /// idle channels at their present commands and nominal powers counts. A
+    /// card that runs switches channels over (de-icing zone rotation: one off,
+    /// the next on), which is no step. 0 when the switch-on guard is off.
+    pub(crate) fn pending_switch_on_kw(&self, ctx: &ShedContext<'_>) -> f32 {
+        if !ctx.cfg.predictive.switch_on_guard {
+            return 0.0;
+        }
+        let mut total = 0.0;
+        for card in [SspcCard::Cab, SspcCard::Ips] {
+            let mut any = false;
+            let mut all_idle = true;
+            let mut sum = 0.0;
+            for ch in ctx
+                .cfg
+                .priority
+                .iter()
+                .filter(|ch| ch.channel().card() == card)
+            {
+                any = true;
+                if self.idle(ctx, ch) {
+                    let f = self.supply.get(ch).get();
+                    sum += nominal_kw(ctx.cfg, ch) * f * f;
+                } else if !self.idle_at_floor(ctx, ch) {
+                    all_idle = false;
+                }
+            }
+            if any && all_idle {
+                total += sum;
+            }
+        }
+        total
+    }
+
+    /// Whether `ch` sits at its floor drawing nothing (off, or under 10 % of
+    /// its nominal power there): part of a system that is off.
+    fn idle_at_floor(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> bool {
+        let cmd = self.supply.get(ch);
+        if cmd > ch.floor() || !ctx.health.of_card(ch.channel().card()).is_ok() {
+            return false;
+        }
+        let m = ctx.inputs.load(ch.channel());
+        let f = cmd.get();
+        match m.state {
+            SspcState::Off => true,
+            SspcState::On | SspcState::Faded => m.power_kw < 0.1 * nominal_kw(ctx.cfg, ch) * f * f,
+            _ => false,
+        }
+    }
+
+    /// The predictive high-frequency action:
+    /// 1. predicted power above `threshold - target_margin`: shed the
+    ///    estimated excess plus the shed band in one action, whole channels
+    ///    first in priority order, the last one partially (quantised);
+    /// 2. else, switch-on guard: pre-fade idle channels whose switch-on would
+    ///    cross `threshold - target_margin`;
+    /// 3. else, once the margin has held for the restore dwell, restore one
+    ///    channel (reverse priority), as far as the headroom under
+    ///    `threshold - hysteresis` allows after the pending switch-ons.
     pub(crate) fn step_predictive(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog) {
         let cfg = ctx.cfg;
-        let step = cfg.predictive.fraction_step;
-        let target = cfg.threshold_kw - cfg.predictive.target_margin_kw;
-        let mut need = ctx.predicted_kw - target;
-        if ctx.shed_wanted && need > 0.0 {
-            if since(ctx.mono_us, self.last_shed) < u64::from(cfg.shed_step_us) {
-                return;
+        let limit = cfg.threshold_kw - cfg.predictive.target_margin_kw;
+        let shed_timing_ok = since(ctx.mono_us, self.last_shed) >= u64::from(cfg.shed_step_us);
+        let excess = ctx.predicted_kw - limit;
+        if ctx.shed_wanted || excess > 0.0 {
+            if shed_timing_ok && excess > 0.0 {
+                self.shed_excess(ctx, log, excess + cfg.predictive.shed_band_kw);
             }
-            let mut acted = false;
-            for ch in cfg.priority.iter() {
-                if need <= 0.0 {
-                    break;
-                }
+            return;
+        }
+        let pending = self.pending_switch_on_kw(ctx);
+        let guard_excess = ctx.power_kw + pending - limit;
+        if guard_excess > 0.0 {
+            if shed_timing_ok {
+                self.guard_idle(ctx, log, limit);
+            }
+            return;
+        }
+        if self.restore_timing_ok(ctx) {
+            self.restore_within(
+                ctx,
+                log,
+                cfg.threshold_kw - cfg.hysteresis_kw - ctx.predicted_kw - pending,
+            );
+        }
+    }
+
+    fn shed_excess(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog, amount: f32) {
+        let cfg = ctx.cfg;
+        let step = cfg.predictive.fraction_step;
+        let mut need = amount;
+        let mut acted = false;
+        for ch in cfg.priority.iter() {
+            if need <= 0.0 {
+                break;
+            }
+            let cmd = self.supply.get(ch).get();
+            let floor = ch.floor().get();
+            if cmd <= floor
+                || !Self::can_shed(ctx, ch)
+                || self.idle(ctx, ch)
+                || !self.dwell_ok(ctx, ch)
+            {
+                continue;
+            }
+            let full = self.full_power_kw(ctx, ch);
+            let now_kw = full * cmd * cmd;
+            let avail = now_kw - full * floor * floor;
+            if !(avail > 0.0) {
+                continue;
+            }
+            let to = if avail <= need || full < cfg.predictive.partial_min_kw {
+                floor
+            } else {
+                // P(f) = full * f^2: the fraction that removes `need`,
+                // quantised down so that at least `need` goes.
+                let f = sqrt((now_kw - need) / full);
+                quantise_down(f, step).min(cmd - step).max(floor)
+            };
+            let saved = now_kw - full * to * to;
+            if self.change(ctx, log, ch, SupplyFraction::saturating(to)) {
+                acted = true;
+                need -= saved;
+            }
+        }
+        // Still short: the measurements may be wrong (a total that the
+        // channels do not explain). Assume the worst: the idle channels draw
+        // (or are about to draw) their nominal power, fade them too.
+        for ch in cfg.priority.iter() {
+            if need <= 0.0 {
+                break;
+            }
+            if self.idle(ctx, ch) && self.dwell_ok(ctx, ch) {
                 let cmd = self.supply.get(ch).get();
                 let floor = ch.floor().get();
-                if cmd <= floor || !Self::can_shed(ctx, ch) || !self.dwell_ok(ctx, ch) {
-                    continue;
-                }
-                let full = self.full_power_kw(ctx, ch);
-                let now_kw = full * cmd * cmd;
-                let avail = now_kw - full * floor * floor;
-                if !(avail > 0.0) {
-                    continue;
-                }
-                let to = if avail <= need {
-                    floor
-                } else {
-                    // P(f) = full * f^2: the fraction that removes `need`,
-                    // quantised down so that at least `need` goes.
-                    let f = sqrt((now_kw - need) / full);
-                    let q = quantise_down(f, step).min(cmd - step);
-                    q.max(floor)
-                };
-                let saved = now_kw - full * to * to;
-                if self.change(ctx, log, ch, SupplyFraction::saturating(to)) {
+                let saved = nominal_kw(cfg, ch) * (cmd * cmd - floor * floor);
+                if self.change(ctx, log, ch, ch.floor()) {
                     acted = true;
                     need -= saved;
                 }
             }
-            if acted {
-                self.last_shed = Some(ctx.mono_us);
-            }
-        } else if !ctx.shed_wanted && self.restore_timing_ok(ctx) {
-            let headroom = cfg.threshold_kw - cfg.hysteresis_kw - ctx.predicted_kw;
-            if !(headroom > 0.0) {
-                return;
-            }
-            let next =
-                cfg.priority.iter().rev().find(|&ch| {
-                    self.supply.get(ch) < SupplyFraction::FULL && self.dwell_ok(ctx, ch)
-                });
-            let Some(ch) = next else { return };
-            let cmd = self.supply.get(ch).get();
-            let full = self.full_power_kw(ctx, ch);
-            let increase = full * (1.0 - cmd * cmd);
-            let to = if increase <= headroom {
-                1.0
-            } else {
-                // Partial: the highest quantised fraction that fits.
-                let f = sqrt(cmd * cmd + headroom / full);
-                let q = quantise_down(f, step);
-                if q < cmd + step * 0.999 {
-                    return;
-                }
-                q
-            };
-            if self.change(ctx, log, ch, SupplyFraction::saturating(to)) {
-                self.last_restore = Some(ctx.mono_us);
-            }
+        }
+        if acted {
+            self.last_shed = Some(ctx.mono_us);
         }
     }
+
+    fn guard_idle(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog, limit: f32) {
+        let mut acted = false;
+        for ch in ctx.cfg.priority.iter() {
+            if ctx.power_kw + self.pending_switch_on_kw(ctx) <= limit {
+                break;
+            }
+            if self.idle(ctx, ch) && self.dwell_ok(ctx, ch) && self.change(ctx, log, ch, ch.floor())
+            {
+                acted = true;
+            }
+        }
+        if acted {
+            self.last_shed = Some(ctx.mono_us);
+        }
+    }
+
+    /// The next restore of the predictive strategy within `headroom` (kW):
+    /// the last channel in priority order below full supply, back to full if
+    /// its estimated increase fits; `None` otherwise. Restores are whole: a
+    /// partial one would cost a switching per fraction step, and the ECS
+    /// reduction is what makes room.
+    fn restore_plan(
+        &self,
+        ctx: &ShedContext<'_>,
+        headroom: f32,
+        check_dwell: bool,
+    ) -> Option<(SheddableChannel, f32)> {
+        if !(headroom > 0.0) {
+            return None;
+        }
+        let cfg = ctx.cfg;
+        let ch = cfg.priority.iter().rev().find(|&ch| {
+            self.supply.get(ch) < SupplyFraction::FULL && (!check_dwell || self.dwell_ok(ctx, ch))
+        })?;
+        let cmd = self.supply.get(ch).get();
+        let full = if self.idle(ctx, ch) || self.idle_at_floor(ctx, ch) || cmd <= 0.05 {
+            nominal_kw(cfg, ch)
+        } else {
+            self.full_power_kw(ctx, ch).max(0.0)
+        };
+        let increase = full * (1.0 - cmd * cmd);
+        (increase <= headroom).then_some((ch, 1.0))
+    }
+
+    fn predictive_headroom_kw(&self, ctx: &ShedContext<'_>) -> f32 {
+        let cfg = ctx.cfg;
+        cfg.threshold_kw
+            - cfg.hysteresis_kw
+            - cfg.predictive.restore_reserve_kw
+            - ctx.predicted_kw
+            - self.pending_switch_on_kw(ctx)
+    }
+
+    /// Whether the predictive strategy could restore something now (timing
+    /// aside): if not, loads stay shed and the ECS must make room.
+    pub(crate) fn predictive_restore_possible(&self, ctx: &ShedContext<'_>) -> bool {
+        !ctx.shed_wanted
+            && self
+                .restore_plan(ctx, self.predictive_headroom_kw(ctx), false)
+                .is_some()
+    }
+
+    fn restore_within(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog, headroom: f32) {
+        if let Some((ch, to)) = self.restore_plan(ctx, headroom, true)
+            && self.change(ctx, log, ch, SupplyFraction::saturating(to))
+        {
+            self.last_restore = Some(ctx.mono_us);
+        }
+    }
+}
+
+fn nominal_kw(cfg: &EmsConfig, ch: SheddableChannel) -> f32 {
+    cfg.nominal_kw.get(ch.index()).copied().unwrap_or(0.0)
 }
 
 /// `x` rounded down to a multiple of `step` (for `x` in 0..=1).

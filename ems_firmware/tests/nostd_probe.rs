@@ -170,48 +170,50 @@ fn nostd_staticlib_builds_links_without_std_and_runs() {
         println!("SKIP freestanding link: no C compiler `cc`");
         return;
     }
-    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ems_nostd_link_check");
-    let out = Command::new("cc")
-        .args([
-            "-O2",
-            "-ffreestanding",
-            "-fno-builtin",
-            "-fno-stack-protector",
-            "-nostdlib",
-            "-static",
-        ])
-        .args(["-Wl,--gc-sections", "-o"])
-        .arg(&exe)
-        .arg(probe_dir().join("link_check.c"))
-        .arg(&lib)
-        .output()
-        .expect("run cc");
-    assert!(
-        out.status.success(),
-        "linking the probe without any C library failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    if tool_exists("size") {
-        println!(
-            "firmware image .text (probe + EMS + the core it uses, linked with --gc-sections, no libc): {} bytes",
-            text_size(&exe)
+    for (strategy, define) in [(Strategy::PaperThreshold, "0"), (Strategy::Predictive, "1")] {
+        let exe =
+            Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("ems_nostd_link_check_{define}"));
+        let out = Command::new("cc")
+            .args([
+                "-O2",
+                "-ffreestanding",
+                "-fno-builtin",
+                "-fno-stack-protector",
+            ])
+            .args(["-nostdlib", "-static", "-Wl,--gc-sections"])
+            .arg(format!("-DPROBE_STRATEGY={define}"))
+            .arg("-o")
+            .arg(&exe)
+            .arg(probe_dir().join("link_check.c"))
+            .arg(&lib)
+            .output()
+            .expect("run cc");
+        assert!(
+            out.status.success(),
+            "linking the probe without any C library failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
         );
-    }
-    if cfg!(all(target_arch = "x86_64", target_os = "linux")) {
-        let status = Command::new(&exe)
-            .status()
-            .expect("run the freestanding program");
-        let expected = expected_probe_result(Strategy::PaperThreshold);
-        assert_eq!(expected, expected_probe_result(Strategy::Predictive));
-        assert_eq!(
-            status.code(),
-            Some(expected & 0x7f),
-            "the freestanding EMS disagrees with the host build"
-        );
-        println!(
-            "freestanding run: exit {expected} (ECS mode {} , shed level {})",
-            expected / 16,
-            expected % 16
-        );
+        if define == "0" && tool_exists("size") {
+            println!(
+                "firmware image .text (probe + EMS + the core it uses, --gc-sections, no libc): {} bytes",
+                text_size(&exe)
+            );
+        }
+        if cfg!(all(target_arch = "x86_64", target_os = "linux")) {
+            let status = Command::new(&exe)
+                .status()
+                .expect("run the freestanding program");
+            let expected = expected_probe_result(strategy);
+            assert_eq!(
+                status.code(),
+                Some(expected & 0x7f),
+                "the freestanding EMS ({strategy:?}) disagrees with the host build"
+            );
+            println!(
+                "freestanding run, {strategy:?}: exit {expected} (ECS mode {}, shed level {})",
+                expected / 16,
+                expected % 16
+            );
+        }
     }
 }

@@ -157,17 +157,18 @@ impl Ems {
             margin_held_us,
             restore_allowed,
         };
-        let (pending_kw, restore_possible) = match cfg.strategy {
+        let (pending_kw, restore_possible, active_shed) = match cfg.strategy {
             Strategy::PaperThreshold => {
                 self.shedder.step_paper(&shed_ctx, &mut self.log);
                 // The paper lowers the ECS for as long as loads stay shed.
-                (0.0, false)
+                (0.0, false, self.shedder.supply().shed_count())
             }
             Strategy::Predictive => {
                 self.shedder.step_predictive(&shed_ctx, &mut self.log);
                 (
                     self.shedder.pending_switch_on_kw(&shed_ctx),
                     margin && self.shedder.predictive_restore_possible(&shed_ctx),
+                    self.shedder.active_shed_count(&shed_ctx),
                 )
             }
         };
@@ -183,7 +184,7 @@ impl Ems {
             now_us,
             predicted_kw,
             pending_kw,
-            pressure: shed_wanted || (shed_count > 0 && !restore_possible),
+            pressure: shed_wanted || (active_shed > 0 && !restore_possible),
             shed_count,
             margin_held_us,
             last_restore: self.shedder.last_restore(),

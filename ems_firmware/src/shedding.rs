@@ -221,6 +221,21 @@ impl Shedder {
         total
     }
 
+    /// Channels below full supply that draw power now (not idle): those a
+    /// shed costs, which the ECS reduction should make room for. Channels
+    /// pre-faded by the switch-on guard while their system is off do not count.
+    pub(crate) fn active_shed_count(&self, ctx: &ShedContext<'_>) -> u8 {
+        let n = SheddableChannel::ALL
+            .iter()
+            .filter(|&&ch| {
+                self.supply.get(ch) < SupplyFraction::FULL
+                    && !self.idle(ctx, ch)
+                    && !self.idle_at_floor(ctx, ch)
+            })
+            .count();
+        u8::try_from(n).unwrap_or(u8::MAX)
+    }
+
     /// Whether `ch` sits at its floor drawing nothing (off, or under 10 % of
     /// its nominal power there): part of a system that is off.
     fn idle_at_floor(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> bool {

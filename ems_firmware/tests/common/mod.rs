@@ -33,6 +33,8 @@ pub struct Snap {
     pub peak_kw: f64,
     pub ecs_kw: f64,
     pub out: EmsOutputs,
+    /// The ECS mode command of the period before.
+    pub prev_ecs_mode: EcsMode,
 }
 
 impl Snap {
@@ -263,8 +265,10 @@ pub fn run(config: EmsConfig, end_s: f64) -> (Vec<Snap>, Figures) {
                     fig.critical_reductions += 1;
                 }
             }
+            let prev_ecs_mode = plant.ecs_mode;
             plant.apply(&out);
             snaps.push(Snap {
+                prev_ecs_mode,
                 t_s: t,
                 total_kw: plant.total_kw,
                 peak_kw: peak_in_period,

@@ -295,13 +295,19 @@ fn stale_resources_of_a_crashed_process_are_removed_at_start() {
 
     // The crashed plant still holds the single clock, analog and telemetry publishers.
     let rig = Rig::open(&inst, "plant").unwrap();
+    // Our open removed it, unless a process outside this test binary (any iceoryx2 node
+    // being created on this machine) was quicker; either way it must be gone now.
     let removed: Vec<&str> = rig
         .stale_removed()
         .iter()
         .map(|d| d.name.as_str())
         .collect();
-    assert_eq!(removed, vec![format!("aea-hil/{inst}/plant")]);
-    assert!(rig.stale_removed()[0].removed);
+    let plant = format!("aea-hil/{inst}/plant");
+    assert!(
+        removed.is_empty() || removed == [plant.as_str()],
+        "{removed:?}"
+    );
+    assert!(rig.check_dead_peers().unwrap().is_empty());
 
     // Now a new plant gets them and runs.
     let (peer2, lines2) = Peer::spawn("follower", &inst);

@@ -1,0 +1,354 @@
+//! The EMS board's side of the bus: frames in -> `EmsInputs`, `EmsOutputs` -> frames.
+
+use crate::plant_io::LOAD_MEAS;
+use crate::{CanFrame, frame, period_frames};
+use can_dbc::MessageMeta;
+use can_dbc::codec::{Decoded, Encoder};
+use can_dbc::e2e::{E2eReceiver, E2eSender, E2eStatus};
+use ems_firmware::{
+    Channel, EcsMode, EmsInputs, EmsOutputs, InputHealth, SheddableChannel, SspcState,
+};
+
+/// One received message of the EMS: its E2E receiver and when it was last good.
+struct RxSlot {
+    meta: &'static MessageMeta,
+    e2e: E2eReceiver,
+    last_ok_us: Option<u64>,
+    last_status: E2eStatus,
+}
+
+/// Which input group of the firmware a message feeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Group {
+    Generator,
+    Cab,
+    Ips,
+    Ess,
+    Ecs,
+}
+
+fn group_of(name: &str) -> Option<Group> {
+    Some(match name {
+        "EPGS_Status" | "HVDC_BusStatus" => Group::Generator,
+        "SSPC_CabState" | "LoadMeas_EquipFurn" | "LoadMeas_IntLights" | "LoadMeas_Ife" => {
+            Group::Cab
+        }
+        "SSPC_IpsState"
+        | "LoadMeas_IpsParting"
+        | "LoadMeas_IpsZone1"
+        | "LoadMeas_IpsZone2"
+        | "LoadMeas_IpsZone3" => Group::Ips,
+        "SSPC_EssState" | "LoadMeas_Ecs" | "LoadMeas_Fcs" | "LoadMeas_Lgs"
+        | "LoadMeas_Avionics" => Group::Ess,
+        "ECS_Status" => Group::Ecs,
+        _ => return None,
+    })
+}
+
+/// Counters of the EMS's receive side.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EmsRxStats {
+    /// Frames decoded into the inputs.
+    pub accepted: u64,
+    /// Frames rejected by E2E or the decoder.
+    pub rejected: u64,
+}
+
+/// Frames -> firmware inputs, with E2E and staleness folded into each group's health.
+pub struct EmsCanRx {
+    slots: Vec<(Group, RxSlot)>,
+    inputs: EmsInputs,
+    stale_after_periods: u64,
+    stats: EmsRxStats,
+}
+
+impl Default for EmsCanRx {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl EmsCanRx {
+    /// Receivers for every message the EMS consumes. A message is stale when no good
+    /// frame came for 3 of its periods.
+    pub fn new() -> Self {
+        let slots = can_dbc::MESSAGES
+            .iter()
+            .filter(|m| m.is_protected())
+            .filter_map(|m| {
+                group_of(m.name).map(|g| {
+                    (
+                        g,
+                        RxSlot {
+                            meta: m,
+                            e2e: E2eReceiver::new(m.e2e_data_id, 3),
+                            last_ok_us: None,
+                            last_status: E2eStatus::NoNewData,
+                        },
+                    )
+                })
+            })
+            .collect();
+        Self {
+            slots,
+            inputs: EmsInputs::default(),
+            stale_after_periods: 3,
+            stats: EmsRxStats::default(),
+        }
+    }
+
+    /// Handles one received frame at board time `now_us`.
+    pub fn on_frame(&mut self, now_us: u64, f: &CanFrame) {
+        let id = f.id().raw();
+        let data = f.data();
+        let Some((_, slot)) = self.slots.iter_mut().find(|(_, s)| s.meta.id == id) else {
+            return;
+        };
+        let status = slot.e2e.check(Some(data));
+        slot.last_status = status;
+        let dec = match (status.is_usable(), Decoded::new(id, data)) {
+            (true, Ok(d)) => d,
+            _ => {
+                self.stats.rejected += 1;
+                return;
+            }
+        };
+        slot.last_ok_us = Some(now_us);
+        self.stats.accepted += 1;
+        apply(&mut self.inputs, &dec);
+    }
+
+    /// The fast analog channel: generator current and voltage sampled at `sample_time_us`.
+    pub fn on_analog(&mut self, sample_time_us: u64, current_a: f32, voltage_v: f32) {
+        let g = &mut self.inputs.generator;
+        g.current_a = current_a;
+        g.voltage_v = voltage_v;
+        g.sample_time_us = sample_time_us;
+    }
+
+    /// The inputs as of `now_us`, each group's health from its messages' E2E and age.
+    pub fn inputs(&mut self, now_us: u64) -> &EmsInputs {
+        let mut health = [InputHealth::Ok; 5];
+        for (g, slot) in &self.slots {
+            let period_us = u64::from(slot.meta.cycle_time_ms) * 1000;
+            let h = match slot.last_ok_us {
+                _ if matches!(
+                    slot.last_status,
+                    E2eStatus::WrongCrc | E2eStatus::WrongSequence
+                ) =>
+                {
+                    InputHealth::Corrupt
+                }
+                Some(t) if now_us.saturating_sub(t) <= self.stale_after_periods * period_us => {
+                    InputHealth::Ok
+                }
+                _ => InputHealth::Stale,
+            };
+            let i = *g as usize;
+            health[i] = health[i].max(h);
+        }
+        let inp = &mut self.inputs;
+        inp.generator.health = health[Group::Generator as usize];
+        inp.sspc_health.cab = health[Group::Cab as usize];
+        inp.sspc_health.ips = health[Group::Ips as usize];
+        inp.sspc_health.ess = health[Group::Ess as usize];
+        inp.ecs.health = health[Group::Ecs as usize];
+        inp
+    }
+
+    /// What the receivers saw.
+    pub fn stats(&self) -> EmsRxStats {
+        self.stats
+    }
+}
+
+fn state(v: Option<f64>) -> SspcState {
+    v.and_then(|v| SspcState::from_raw(v as u8))
+        .unwrap_or(SspcState::Off)
+}
+
+fn mode(v: Option<f64>) -> EcsMode {
+    v.and_then(|v| EcsMode::from_raw(v as u8))
+        .unwrap_or(EcsMode::Full)
+}
+
+fn apply(inp: &mut EmsInputs, dec: &Decoded) {
+    let name = dec.meta().name;
+    let get = |s: &str| dec.phys(s);
+    match name {
+        "EPGS_Status" => inp.generator.available = get("GenAvailable") == Some(1.0),
+        "SSPC_CabState" | "SSPC_IpsState" | "SSPC_EssState" => {
+            let chans: &[(&str, Channel)] = match name {
+                "SSPC_CabState" => &[
+                    ("EquipFurn", Channel::EquipFurn),
+                    ("IntLights", Channel::IntLights),
+                    ("Ife", Channel::Ife),
+                ],
+                "SSPC_IpsState" => &[
+                    ("IpsParting", Channel::IpsParting),
+                    ("IpsZone1", Channel::IpsZone1),
+                    ("IpsZone2", Channel::IpsZone2),
+                    ("IpsZone3", Channel::IpsZone3),
+                ],
+                _ => &[
+                    ("Ecs", Channel::Ecs),
+                    ("Fcs", Channel::Fcs),
+                    ("Lgs", Channel::Lgs),
+                    ("Avionics", Channel::Avionics),
+                ],
+            };
+            for (sig, ch) in chans {
+                if let Some(l) = inp.load_mut(*ch) {
+                    l.state = state(get(&format!("{sig}State")));
+                }
+            }
+        }
+        "ECS_Status" => {
+            let e = &mut inp.ecs;
+            e.actual_mode = mode(get("EcsModeActual"));
+            e.min_mode_allowed = mode(get("EcsMinModeAllowed"));
+            e.stall_margin_low = get("EcsStallMarginLow") == Some(1.0);
+            e.cabin_temp_oor = get("EcsCabinTempOor") == Some(1.0);
+            e.power_kw = get("EcsPower").unwrap_or(0.0) as f32;
+        }
+        _ => {
+            if let Some(ch) = LOAD_MEAS
+                .iter()
+                .position(|n| *n == name)
+                .and_then(|i| Channel::from_index(i as u8))
+                && let Some(l) = inp.load_mut(ch)
+            {
+                l.power_kw = get("Power").unwrap_or(0.0) as f32;
+                l.current_a = get("Current").unwrap_or(0.0) as f32;
+                l.voltage_v = get("Voltage").unwrap_or(0.0) as f32;
+            }
+        }
+    }
+}
+
+/// Firmware outputs -> the EMS's frames, on the DBC schedule, E2E protected.
+pub struct EmsCanTx {
+    messages: Vec<(&'static MessageMeta, E2eSender)>,
+}
+
+impl Default for EmsCanTx {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// DBC `EmsState` value of the firmware's state (INIT 0, MONITOR 1, SHEDDING 2,
+/// ECS_REDUCED 3, RESTORING 4, DEGRADED 5).
+fn dbc_state(s: ems_firmware::EmsState) -> f64 {
+    use ems_firmware::EmsState::*;
+    match s {
+        Monitoring => 1.0,
+        Shedding => 2.0,
+        Holding => 3.0,
+        Restoring => 4.0,
+        HoldSafe => 5.0,
+    }
+}
+
+impl EmsCanTx {
+    /// Every periodic message the EMS sends.
+    pub fn new() -> Self {
+        let messages = can_dbc::MESSAGES
+            .iter()
+            .filter(|m| m.sender == "EMS" && m.cycle_time_ms > 0)
+            .map(|m| (m, E2eSender::new(m.e2e_data_id)))
+            .collect();
+        Self { messages }
+    }
+
+    /// Appends the frames due at board time `now_us` (frame `k` = `now_us / 1000`).
+    pub fn frames_due(&mut self, now_us: u64, o: &EmsOutputs, out: &mut Vec<CanFrame>) {
+        let k = now_us / 1000;
+        for (meta, sender) in &mut self.messages {
+            if k % period_frames(meta) != 0 {
+                continue;
+            }
+            let Ok(mut enc) = Encoder::new(meta.id) else {
+                continue;
+            };
+            encode(&mut enc, meta.name, now_us, o);
+            if let Ok((data, n)) = enc.protected_payload(sender) {
+                out.push(frame(meta.id, &data[..n]));
+            }
+        }
+    }
+}
+
+fn put(enc: &mut Encoder, name: &str, v: f64) {
+    let meta = enc.meta();
+    if let Some(i) = meta.signal_index(name) {
+        let s = &meta.signals[i];
+        let v = if v.is_finite() {
+            v.clamp(s.min, s.max)
+        } else {
+            s.min
+        };
+        let _ = enc.set_index(i, v);
+    }
+}
+
+fn supply_pct(o: &EmsOutputs, ch: SheddableChannel) -> f64 {
+    f64::from(o.supply.get(ch).get()) * 100.0
+}
+
+fn encode(enc: &mut Encoder, name: &str, now_us: u64, o: &EmsOutputs) {
+    use SheddableChannel::*;
+    let st = &o.status;
+    match name {
+        "EMS_SspcCmdCab" => {
+            put(enc, "EquipFurnSupply", supply_pct(o, EquipFurn));
+            put(enc, "IntLightsSupply", supply_pct(o, IntLights));
+            put(enc, "IfeSupply", supply_pct(o, Ife));
+        }
+        "EMS_SspcCmdIps" => {
+            put(enc, "IpsPartingSupply", supply_pct(o, IpsParting));
+            put(enc, "IpsZone1Supply", supply_pct(o, IpsZone1));
+            put(enc, "IpsZone2Supply", supply_pct(o, IpsZone2));
+            put(enc, "IpsZone3Supply", supply_pct(o, IpsZone3));
+        }
+        "EMS_EcsCmd" => put(enc, "EcsModeCmd", f64::from(o.ecs_mode.raw())),
+        "EMS_Heartbeat" => {
+            put(enc, "EmsState", dbc_state(st.state));
+            put(
+                enc,
+                "EmsDegraded",
+                if st.health.any_degraded() { 1.0 } else { 0.0 },
+            );
+            put(enc, "EmsUptime", now_us as f64 / 1e6);
+        }
+        "EMS_Status" => {
+            let h = &st.health;
+            let bad = |x: InputHealth| if x.is_ok() { 0.0 } else { 1.0 };
+            put(enc, "EmsState", dbc_state(st.state));
+            put(
+                enc,
+                "EmsStrategy",
+                if st.strategy == ems_firmware::Strategy::Predictive {
+                    1.0
+                } else {
+                    0.0
+                },
+            );
+            put(enc, "EmsOverload", if st.overload { 1.0 } else { 0.0 });
+            put(enc, "EmsDegraded", if h.any_degraded() { 1.0 } else { 0.0 });
+            put(enc, "DegradedGen", bad(h.generator));
+            put(
+                enc,
+                "DegradedSspc",
+                bad(h.sspc_cab).max(bad(h.sspc_ips)).max(bad(h.sspc_ess)),
+            );
+            put(enc, "DegradedEcs", bad(h.ecs));
+            put(enc, "ShedChannels", f64::from(o.supply.shed_count()));
+            put(enc, "FilteredPower", f64::from(st.power_kw));
+            put(enc, "PowerRate", f64::from(st.rate_kw_per_s));
+            put(enc, "EcsModeCmd", f64::from(o.ecs_mode.raw()));
+            put(enc, "CriticalViolations", 0.0);
+        }
+        _ => {}
+    }
+}

@@ -1,0 +1,385 @@
+//! The plant's side of the bus: the frames the on-board systems send, and the EMS
+//! commands they obey.
+
+use crate::{CanFrame, frame, period_frames};
+use can_dbc::MessageMeta;
+use can_dbc::codec::{Decoded, Encoder, message_by_name};
+use can_dbc::e2e::{E2eReceiver, E2eSender};
+use plant_emulator::ports::{Commands, FlightPhase, Measurements, N_SHEDDABLE};
+
+/// Nodes of `aea.dbc` that the plant emulator plays.
+pub const PLANT_NODES: [&str; 8] = [
+    "EPGS", "SSPC_CAB", "SSPC_IPS", "SSPC_ESS", "ECS", "IPS", "CT", "ADC",
+];
+
+/// MIL-STD-704F, 270 VDC system, steady-state voltage limits: normal operation 250-280 V,
+/// abnormal operation 240-290 V (the 270 VDC characteristics tables of the standard).
+/// Used for the `BusEnvelope` signal: 0 normal, 1 abnormal, 2 outside both.
+pub const BUS_NORMAL_V: (f64, f64) = (250.0, 280.0);
+/// MIL-STD-704F abnormal steady-state limits of 270 VDC.
+pub const BUS_ABNORMAL_V: (f64, f64) = (240.0, 290.0);
+
+/// Facts about the aircraft that are not plant measurements but go on the bus.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlantContext {
+    /// One engine failed (the scenario's case).
+    pub engine_failed: bool,
+    /// Start of the test phase, s (end of the enabling sequence).
+    pub test_start_s: f64,
+}
+
+/// The periodic frames of the plant's nodes, on the DBC schedule, E2E protected.
+pub struct PlantCanTx {
+    messages: Vec<(&'static MessageMeta, E2eSender)>,
+    ctx: PlantContext,
+}
+
+impl PlantCanTx {
+    /// All periodic messages whose sender is a plant node.
+    pub fn new(ctx: PlantContext) -> Self {
+        let messages = can_dbc::MESSAGES
+            .iter()
+            .filter(|m| PLANT_NODES.contains(&m.sender) && m.cycle_time_ms > 0)
+            .map(|m| (m, E2eSender::new(m.e2e_data_id)))
+            .collect();
+        Self { messages, ctx }
+    }
+
+    /// Appends the frames due at plant frame `k` (a message of period `p` ms is sent
+    /// when `k % p == 0`), encoded from `m`.
+    pub fn frames_due(&mut self, k: u64, m: &Measurements, out: &mut Vec<CanFrame>) {
+        for (meta, sender) in &mut self.messages {
+            if k % period_frames(meta) != 0 {
+                continue;
+            }
+            let mut enc = match Encoder::new(meta.id) {
+                Ok(e) => e,
+                Err(_) => continue,
+            };
+            fill(&mut enc, meta.name, m, &self.ctx);
+            if let Ok((data, n)) = enc.protected_payload(sender) {
+                out.push(frame(meta.id, &data[..n]));
+            }
+        }
+    }
+}
+
+/// Sets a signal, saturating at the DBC range as a real sensor's output saturates.
+fn put(enc: &mut Encoder, name: &str, v: f64) {
+    let meta = enc.meta();
+    if let Some(i) = meta.signal_index(name) {
+        let s = &meta.signals[i];
+        let v = if v.is_finite() {
+            v.clamp(s.min, s.max)
+        } else {
+            s.min
+        };
+        // In range by construction; a signal whose range is empty stays 0.
+        let _ = enc.set_index(i, v);
+    }
+}
+
+fn flag(b: bool) -> f64 {
+    if b { 1.0 } else { 0.0 }
+}
+
+/// DBC `FlightPhase` value table of the plant's phase.
+fn dbc_phase(p: FlightPhase) -> f64 {
+    match p {
+        FlightPhase::Ground => 0.0,
+        FlightPhase::Climb | FlightPhase::GoAround => 2.0,
+        FlightPhase::Cruise => 3.0,
+        FlightPhase::Approach => 5.0,
+    }
+}
+
+const CARD_CHANNELS: [(&str, &[(&str, usize)]); 3] = [
+    (
+        "SSPC_CabState",
+        &[("EquipFurn", 0), ("IntLights", 1), ("Ife", 2)],
+    ),
+    (
+        "SSPC_IpsState",
+        &[
+            ("IpsParting", 3),
+            ("IpsZone1", 4),
+            ("IpsZone2", 5),
+            ("IpsZone3", 6),
+        ],
+    ),
+    (
+        "SSPC_EssState",
+        &[("Ecs", 7), ("Fcs", 8), ("Lgs", 9), ("Avionics", 10)],
+    ),
+];
+
+/// `LoadMeas_*` message name of each channel index.
+pub const LOAD_MEAS: [&str; 11] = [
+    "LoadMeas_EquipFurn",
+    "LoadMeas_IntLights",
+    "LoadMeas_Ife",
+    "LoadMeas_IpsParting",
+    "LoadMeas_IpsZone1",
+    "LoadMeas_IpsZone2",
+    "LoadMeas_IpsZone3",
+    "LoadMeas_Ecs",
+    "LoadMeas_Fcs",
+    "LoadMeas_Lgs",
+    "LoadMeas_Avionics",
+];
+
+/// MIL-STD-704F envelope class of a bus voltage.
+pub fn bus_envelope(v: f64) -> u8 {
+    if (BUS_NORMAL_V.0..=BUS_NORMAL_V.1).contains(&v) {
+        0
+    } else if (BUS_ABNORMAL_V.0..=BUS_ABNORMAL_V.1).contains(&v) {
+        1
+    } else {
+        2
+    }
+}
+
+fn fill(enc: &mut Encoder, name: &str, m: &Measurements, ctx: &PlantContext) {
+    match name {
+        "EPGS_Status" => {
+            put(enc, "GenVoltage", m.gen_voltage_v);
+            put(enc, "GenCurrent", m.gen_current_a);
+            put(enc, "GenAvailable", flag(m.gen_available));
+            put(enc, "GenTripped", flag(!m.gen_available));
+            put(enc, "GenLossPower", m.epgs_loss_kw);
+        }
+        "HVDC_BusStatus" => {
+            put(enc, "BusVoltage", m.gen_voltage_v);
+            put(enc, "BusTotalPower", m.total_power_kw);
+            put(enc, "BusEnvelope", f64::from(bus_envelope(m.gen_voltage_v)));
+            put(
+                enc,
+                "BusUnderVoltage",
+                flag(m.gen_voltage_v < BUS_NORMAL_V.0),
+            );
+            put(
+                enc,
+                "BusOverVoltage",
+                flag(m.gen_voltage_v > BUS_NORMAL_V.1),
+            );
+        }
+        "ECS_Status" => {
+            let e = &m.ecs;
+            put(enc, "EcsModeActual", f64::from(e.actual_mode));
+            put(enc, "EcsMinModeAllowed", f64::from(e.min_mode_allowed));
+            put(enc, "EcsStallMarginLow", flag(e.stall_margin_low));
+            put(enc, "EcsCabinTempOor", flag(e.cabin_temp_oor));
+            put(
+                enc,
+                "EcsCannotReduce",
+                flag(e.actual_mode >= e.min_mode_allowed),
+            );
+            put(enc, "EcsPower", e.power_kw);
+            put(enc, "EcsStallMargin", e.stall_margin);
+        }
+        "IPS_Status" => {
+            put(enc, "IpsMode", if m.ips.icing { 3.0 } else { 0.0 });
+            put(enc, "IpsActiveZone", f64::from(m.ips.active_zones.min(3)));
+            put(enc, "IcingDetected", flag(m.ips.icing));
+            put(enc, "IpsPower", m.ips.power_kw);
+        }
+        "CT_CabinStatus" => {
+            put(enc, "CabinTemp", m.cabin.cabin_temp_c);
+            put(enc, "CockpitTemp", m.cabin.cockpit_temp_c);
+            put(enc, "CabinPressure", m.cabin.pressure_mbar);
+            put(enc, "CabinTempRef", m.cabin.temp_ref_c);
+        }
+        "ECS_Thermal" => {
+            put(enc, "EcsOutletTemp", m.ecs.outlet_temp_c);
+            put(enc, "EcsTargetTemp", m.ecs.target_temp_c);
+            put(enc, "EcsMassFlow", m.ecs.outlet_mass_flow_kg_s);
+        }
+        "ADC_FlightState" => {
+            // ft and kn as the DBC carries them (1 ft = 0.3048 m, 1 kn = 1852/3600 m/s).
+            put(enc, "Altitude", m.flight.altitude_m / 0.3048);
+            put(enc, "TrueAirspeed", m.flight.tas_mps * 3600.0 / 1852.0);
+            put(enc, "OutsideAirTemp", m.flight.oat_k);
+            put(enc, "FlightPhase", dbc_phase(m.flight.phase));
+            put(enc, "EngineFailed", flag(ctx.engine_failed));
+            put(enc, "IcingCondition", flag(m.ips.icing));
+            put(enc, "GearDown", flag(m.flight.gear_down_cmd));
+            put(enc, "TestPhase", flag(m.t_s >= ctx.test_start_s));
+            put(enc, "MissionTime", m.t_s);
+        }
+        _ => {
+            if let Some(&(_, chans)) = CARD_CHANNELS.iter().find(|(n, _)| *n == name) {
+                for &(sig, ch) in chans {
+                    let c = &m.channels[ch];
+                    put(enc, &format!("{sig}State"), f64::from(c.state as u8));
+                    put(enc, &format!("{sig}Actual"), 100.0 * c.supply_fraction);
+                }
+            } else if let Some(ch) = LOAD_MEAS.iter().position(|n| *n == name) {
+                let c = &m.channels[ch];
+                put(enc, "Power", c.power_kw);
+                put(enc, "Current", c.current_a);
+                put(enc, "Voltage", c.voltage_v);
+            }
+        }
+    }
+}
+
+/// What the SSPC cards and the ECS do when the EMS heartbeat stops.
+///
+/// After [`PlantCanRx::WATCHDOG_FRAMES`] without a valid `EMS_Heartbeat`, the cards fall
+/// to their safe state: the non-essential cabin loads A, B, C (equipment, lights,
+/// entertainment) switch off, because an unmanaged bus must not carry loads nobody
+/// can shed; the IPS heater mats go to full supply, because ice protection is a flight
+/// safety function; the ECS keeps its last mode. Critical loads (ECS, FCS, LGS,
+/// avionics) are on the essential card, which takes no commands and is always fed.
+pub const SAFE_STATE: Commands = Commands {
+    supply_fraction: [0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+    ecs_mode: 0,
+};
+
+/// Counters of what the command receivers saw.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CommandRxStats {
+    /// Command frames applied.
+    pub accepted: u64,
+    /// Frames rejected by E2E (wrong CRC, repeated, wrong sequence) or the decoder.
+    pub rejected: u64,
+    /// Times the heartbeat watchdog fell to the safe state.
+    pub watchdog_trips: u64,
+}
+
+/// The SSPC cards' and the ECS's command inputs: E2E checked, with the watchdog.
+pub struct PlantCanRx {
+    cab: (u32, E2eReceiver),
+    ips: (u32, E2eReceiver),
+    ecs: (u32, E2eReceiver),
+    hb: (u32, E2eReceiver),
+    commanded: Commands,
+    last_heartbeat_frame: Option<u64>,
+    in_safe_state: bool,
+    stats: CommandRxStats,
+}
+
+fn rx(name: &str) -> (u32, E2eReceiver) {
+    let m = message_by_name(name).expect("message of aea.dbc");
+    (m.id, E2eReceiver::new(m.e2e_data_id, 3))
+}
+
+impl Default for PlantCanRx {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl PlantCanRx {
+    /// Heartbeat watchdog: 5 periods of the 20 ms `EMS_Heartbeat`.
+    pub const WATCHDOG_FRAMES: u64 = 100;
+
+    /// Receivers of the EMS's commands, everything at full supply until the first one.
+    pub fn new() -> Self {
+        Self {
+            cab: rx("EMS_SspcCmdCab"),
+            ips: rx("EMS_SspcCmdIps"),
+            ecs: rx("EMS_EcsCmd"),
+            hb: rx("EMS_Heartbeat"),
+            commanded: Commands::default(),
+            last_heartbeat_frame: None,
+            in_safe_state: false,
+            stats: CommandRxStats::default(),
+        }
+    }
+
+    /// Handles one received frame (anything not addressed to the plant is ignored).
+    pub fn on_frame(&mut self, k: u64, f: &CanFrame) {
+        let id = f.id().raw();
+        let data = f.data();
+        let slot = if id == self.cab.0 {
+            &mut self.cab.1
+        } else if id == self.ips.0 {
+            &mut self.ips.1
+        } else if id == self.ecs.0 {
+            &mut self.ecs.1
+        } else if id == self.hb.0 {
+            &mut self.hb.1
+        } else {
+            return;
+        };
+        let status = slot.check(Some(data));
+        let dec = match (status.is_usable(), Decoded::new(id, data)) {
+            (true, Ok(d)) => d,
+            _ => {
+                self.stats.rejected += 1;
+                return;
+            }
+        };
+        self.stats.accepted += 1;
+        let pct = |name: &str| dec.phys(name).map(|v| (v / 100.0).clamp(0.0, 1.0));
+        let c = &mut self.commanded;
+        match dec.meta().name {
+            "EMS_SspcCmdCab" => {
+                for (i, s) in ["EquipFurnSupply", "IntLightsSupply", "IfeSupply"]
+                    .iter()
+                    .enumerate()
+                {
+                    if let Some(v) = pct(s) {
+                        c.supply_fraction[i] = v;
+                    }
+                }
+            }
+            "EMS_SspcCmdIps" => {
+                for (i, s) in [
+                    "IpsPartingSupply",
+                    "IpsZone1Supply",
+                    "IpsZone2Supply",
+                    "IpsZone3Supply",
+                ]
+                .iter()
+                .enumerate()
+                {
+                    if let Some(v) = pct(s) {
+                        c.supply_fraction[3 + i] = v;
+                    }
+                }
+            }
+            "EMS_EcsCmd" => {
+                if let Some(v) = dec.phys("EcsModeCmd") {
+                    c.ecs_mode = (v as u8).min(4);
+                }
+            }
+            "EMS_Heartbeat" => {
+                self.last_heartbeat_frame = Some(k);
+                self.in_safe_state = false;
+            }
+            _ => {}
+        }
+    }
+
+    /// The commands in force at frame `k`: the last accepted ones, or the safe state
+    /// once the heartbeat has been missing for [`Self::WATCHDOG_FRAMES`]. Before the first
+    /// heartbeat (EMS not started yet) everything stays at full supply, as on power-up.
+    pub fn commands(&mut self, k: u64) -> Commands {
+        if let Some(last) = self.last_heartbeat_frame
+            && k.saturating_sub(last) > Self::WATCHDOG_FRAMES
+        {
+            if !self.in_safe_state {
+                self.in_safe_state = true;
+                self.stats.watchdog_trips += 1;
+            }
+            let mut safe = SAFE_STATE;
+            safe.ecs_mode = self.commanded.ecs_mode;
+            return safe;
+        }
+        self.commanded
+    }
+
+    /// Whether the watchdog holds the safe state.
+    pub fn in_safe_state(&self) -> bool {
+        self.in_safe_state
+    }
+
+    /// What the receivers saw.
+    pub fn stats(&self) -> CommandRxStats {
+        self.stats
+    }
+}
+
+const _: () = assert!(N_SHEDDABLE == 7);

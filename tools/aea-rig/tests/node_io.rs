@@ -1,0 +1,129 @@
+//! The plant's frames decode into the firmware's inputs, the EMS's frames into the
+//! plant's commands, E2E protected both ways, and the SSPC watchdog falls to its safe state.
+
+use aea_rig::ems_io::{EmsCanRx, EmsCanTx};
+use aea_rig::plant_io::{PlantCanRx, PlantCanTx, PlantContext, SAFE_STATE};
+use aea_rig::{CanFrame, CanId, ems_ids_due, plant_ids_due};
+use ems_firmware::{Channel, EcsMode, Ems, EmsConfig, InputHealth, SspcState};
+use plant_emulator::ports::{Measurements, SspcState as PlantState};
+
+fn measurements() -> Measurements {
+    let mut m = Measurements {
+        t_s: 200.0,
+        frame: 200_000,
+        gen_current_a: 370.0,
+        gen_voltage_v: 269.5,
+        gen_available: true,
+        ..Default::default()
+    };
+    for (i, c) in m.channels.iter_mut().enumerate() {
+        c.power_kw = 1.0 + i as f64;
+        c.current_a = c.power_kw * 1000.0 / 269.5;
+        c.voltage_v = 269.5;
+        c.state = PlantState::On;
+        c.supply_fraction = 1.0;
+    }
+    m.channels[2].state = PlantState::Faded;
+    m.channels[2].supply_fraction = 0.5;
+    m.ecs.actual_mode = 2;
+    m.ecs.min_mode_allowed = 3;
+    m.ecs.power_kw = 55.25;
+    m.ecs.stall_margin_low = true;
+    m.total_power_kw = 99.7;
+    m
+}
+
+#[test]
+fn plant_frames_become_firmware_inputs() {
+    let m = measurements();
+    let mut tx = PlantCanTx::new(PlantContext {
+        engine_failed: true,
+        test_start_s: 150.0,
+    });
+    let mut frames = Vec::new();
+    tx.frames_due(0, &m, &mut frames);
+    let mut ids: Vec<u32> = frames.iter().map(|f| f.id().raw()).collect();
+    ids.sort_unstable();
+    let mut due = plant_ids_due(0);
+    due.sort_unstable();
+    assert_eq!(ids, due, "frame 0 carries every periodic plant message");
+
+    let mut rx = EmsCanRx::new();
+    for f in &frames {
+        rx.on_frame(0, f);
+    }
+    assert_eq!(rx.stats().rejected, 0);
+    rx.on_analog(0, 370.0, 269.5);
+    let inp = *rx.inputs(0);
+    assert!(inp.generator.available);
+    assert_eq!(inp.generator.health, InputHealth::Ok);
+    assert_eq!(inp.sspc_health.cab, InputHealth::Ok);
+    assert_eq!(inp.ecs.health, InputHealth::Ok);
+    assert_eq!(inp.ecs.actual_mode, EcsMode::Eco2);
+    assert_eq!(inp.ecs.min_mode_allowed, EcsMode::Eco3);
+    assert!(inp.ecs.stall_margin_low);
+    assert!((inp.ecs.power_kw - 55.25).abs() < 0.006);
+    assert_eq!(inp.load(Channel::Ife).state, SspcState::Faded);
+    assert!((inp.load(Channel::Avionics).power_kw - 11.0).abs() < 0.006);
+
+    // 3 periods later with nothing new: stale; a corrupted frame: corrupt.
+    let later = 3 * 20_000 + 1;
+    assert_eq!(rx.inputs(later).sspc_health.cab, InputHealth::Stale);
+    let epgs = frames.iter().find(|f| f.id().raw() == 0x020).unwrap();
+    let mut bad = epgs.data().to_vec();
+    bad[3] ^= 0x10;
+    rx.on_frame(1000, &CanFrame::new(CanId::Standard(0x020), &bad).unwrap());
+    assert_eq!(rx.inputs(1000).generator.health, InputHealth::Corrupt);
+    assert_eq!(rx.stats().rejected, 1);
+}
+
+#[test]
+fn ems_frames_become_plant_commands_and_spoofs_are_rejected() {
+    let mut ems = Ems::new(EmsConfig::default()).unwrap();
+    let out = ems.step(0, &Default::default());
+    let mut tx = EmsCanTx::new();
+    let mut frames = Vec::new();
+    tx.frames_due(0, &out, &mut frames);
+    let mut ids: Vec<u32> = frames.iter().map(|f| f.id().raw()).collect();
+    ids.sort_unstable();
+    let mut due = ems_ids_due(0);
+    due.sort_unstable();
+    assert_eq!(ids, due);
+
+    let mut rx = PlantCanRx::new();
+    for f in &frames {
+        rx.on_frame(0, f);
+    }
+    assert_eq!(rx.stats().rejected, 0);
+    let c = rx.commands(0);
+    for i in 0..7 {
+        assert!(
+            (c.supply_fraction[i]
+                - f64::from(
+                    out.supply_fraction(Channel::from_index(i as u8).unwrap())
+                        .get()
+                ))
+            .abs()
+                < 0.006
+        );
+    }
+
+    // A spoofed "all off" with a bad CRC, and a replay of an old frame: both rejected.
+    let cab = frames.iter().find(|f| f.id().raw() == 0x010).unwrap();
+    let mut spoof = cab.data().to_vec();
+    spoof[2] = 0;
+    spoof[3] = 0;
+    rx.on_frame(1, &CanFrame::new(CanId::Standard(0x010), &spoof).unwrap());
+    rx.on_frame(2, cab);
+    assert_eq!(rx.stats().rejected, 2);
+    assert_eq!(rx.commands(2), c);
+
+    // Heartbeat silence beyond the watchdog: the safe state, critical loads untouched
+    // (they are not in the commands at all), ECS mode held.
+    let after = PlantCanRx::WATCHDOG_FRAMES + 1;
+    let safe = rx.commands(after);
+    assert!(rx.in_safe_state());
+    assert_eq!(safe.supply_fraction, SAFE_STATE.supply_fraction);
+    assert_eq!(safe.ecs_mode, c.ecs_mode);
+    assert_eq!(rx.stats().watchdog_trips, 1);
+}

@@ -53,6 +53,8 @@ pub struct LockstepLeader {
     next_step: u64,
     started: bool,
     shut_down: bool,
+    /// A step begun by `begin_step` and not yet ended.
+    pending: Option<u64>,
 }
 
 impl LockstepLeader {
@@ -80,6 +82,7 @@ impl LockstepLeader {
             next_step: 0,
             started: false,
             shut_down: false,
+            pending: None,
         })
     }
 
@@ -131,6 +134,7 @@ impl LockstepLeader {
     /// Publishes tick `k` (= [`LockstepLeader::next_step`]) at `sim_time_ns` and blocks until
     /// every follower has acknowledged `k`, at most `timeout` (for the acks; joining has its
     /// own `timeout` the first time). On success the leader advances to `k + 1`.
+    /// The same as [`LockstepLeader::begin_step`] then [`LockstepLeader::end_step`].
     ///
     /// Errors: [`LockstepError::Timeout`] (names the silent followers),
     /// [`LockstepError::PeerDied`] (a process of the instance died; reported within about
@@ -142,8 +146,27 @@ impl LockstepLeader {
         sim_time_ns: u64,
         timeout: Duration,
     ) -> Result<StepReport, LockstepError> {
+        self.begin_step(sim_time_ns, timeout)?;
+        self.end_step(timeout)
+    }
+
+    /// The first half of [`LockstepLeader::step`]: publishes tick `k` and returns `k`
+    /// without waiting for the acknowledgements, so the leader can do the work that must
+    /// follow the tick (the plant sends its CAN frames of step `k` after the tick, so that
+    /// a bus recorder following the clock stamps them with `k`'s time). Blocks only for the
+    /// followers to join, before the first tick, at most `timeout`.
+    pub fn begin_step(
+        &mut self,
+        sim_time_ns: u64,
+        timeout: Duration,
+    ) -> Result<u64, LockstepError> {
         if self.shut_down {
             return Err(LockstepError::ShutDown);
+        }
+        if let Some(k) = self.pending {
+            return Err(LockstepError::Protocol {
+                detail: format!("step {k} was begun and not ended"),
+            });
         }
         self.wait_for_followers(timeout)?;
         let k = self.next_step;
@@ -152,6 +175,20 @@ impl LockstepLeader {
             sim_time_ns,
             step_ns: self.step_ns,
             flags: 0,
+        })?;
+        self.pending = Some(k);
+        Ok(k)
+    }
+
+    /// The second half of [`LockstepLeader::step`]: blocks until every follower has
+    /// acknowledged the step published by [`LockstepLeader::begin_step`], at most `timeout`,
+    /// then advances to the next step. Errors as [`LockstepLeader::step`].
+    pub fn end_step(&mut self, timeout: Duration) -> Result<StepReport, LockstepError> {
+        if self.shut_down {
+            return Err(LockstepError::ShutDown);
+        }
+        let k = self.pending.take().ok_or_else(|| LockstepError::Protocol {
+            detail: "end_step without begin_step".into(),
         })?;
         let start = Instant::now();
         let deadline = start + timeout;

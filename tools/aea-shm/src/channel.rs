@@ -281,6 +281,8 @@ pub struct Subscriber<T: Payload> {
     listener: Listener<Svc>,
     pubsub: PubSubFactory<T>,
     dead_notifier_seen: bool,
+    /// Last time an event arrived or the peers were checked.
+    last_activity: Instant,
 }
 
 impl<T: Payload> Subscriber<T> {
@@ -307,6 +309,7 @@ impl<T: Payload> Subscriber<T> {
             listener,
             pubsub,
             dead_notifier_seen: false,
+            last_activity: Instant::now(),
         })
     }
 
@@ -394,6 +397,7 @@ impl<T: Payload> Subscriber<T> {
     pub(crate) fn recv_until(&mut self, deadline: Instant) -> Result<Option<T>, ReceiveError> {
         loop {
             if let Some(v) = self.try_recv()? {
+                self.last_activity = Instant::now();
                 return Ok(Some(v));
             }
             if self.dead_notifier_seen {
@@ -412,9 +416,11 @@ impl<T: Payload> Subscriber<T> {
                 return Ok(None);
             }
             let slice = (deadline - now).min(self.liveness_interval);
-            let woken = self.wait_slice(slice)?;
-            if woken == 0 && Instant::now() < deadline {
+            if self.wait_slice(slice)? > 0 {
+                self.last_activity = Instant::now();
+            } else if self.last_activity.elapsed() >= self.liveness_interval {
                 // A whole liveness interval without a sound: is anyone dead?
+                self.last_activity = Instant::now();
                 let peers = self.dead_peers()?;
                 if !peers.is_empty() {
                     return Err(ReceiveError::PeerDied {

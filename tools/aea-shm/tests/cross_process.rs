@@ -10,7 +10,10 @@ use std::sync::mpsc::{self, Receiver};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use aea_shm::{AnalogSample, LockstepError, LockstepFollower, LockstepLeader, Rig, Tick, node_ids};
+use aea_shm::{
+    AnalogSample, LockstepError, LockstepFollower, LockstepLeader, Rig, RigOptions, Tick, node_ids,
+    remove_stale_resources,
+};
 
 const PEER_ENV: &str = "AEA_SHM_TEST_PEER";
 const INSTANCE_ENV: &str = "AEA_SHM_TEST_INSTANCE";
@@ -247,6 +250,53 @@ fn killed_follower_is_reported_and_the_next_run_starts_cleanly() {
     expect_line(&lines, "READY");
     expect_line(&lines, "DONE");
     peer.wait_success();
+}
+
+#[test]
+fn dead_notifier_event_wakes_the_leader_when_another_process_cleans_up() {
+    let _serial = serial();
+    let inst = instance("deadevent");
+    let (peer, lines) = Peer::spawn("follower-stuck-at-10", &inst);
+    expect_line(&lines, "READY");
+    let pid = peer.pid();
+    let prefix = format!("aea-hil/{inst}/");
+    // A third party kills the follower and removes its resources, as any iceoryx2 process
+    // starting on the machine would.
+    let cleaner = thread::spawn(move || {
+        expect_line(&lines, "STUCK");
+        sigkill(pid);
+        loop {
+            let dead = remove_stale_resources(&prefix).unwrap();
+            if !dead.is_empty() {
+                return dead;
+            }
+            thread::sleep(Duration::from_millis(1));
+        }
+    });
+    // The leader never scans by itself here: only the dead-notifier event can tell it.
+    let options = RigOptions {
+        liveness_interval: Duration::from_secs(3600),
+        ..RigOptions::default()
+    };
+    let rig = Rig::open_with(&inst, "plant", options).unwrap();
+    let mut leader = lead(&rig, 10);
+    let err = leader.step(10 * u64::from(STEP_NS), LONG).unwrap_err();
+    let dead = cleaner.join().unwrap();
+    assert_eq!(dead.len(), 1);
+    assert!(dead[0].name.ends_with("/ems"), "{dead:?}");
+    match err {
+        LockstepError::PeerDied { peers } => {
+            // Named if the node could still be read, else the channel that reported it.
+            assert!(
+                peers
+                    .iter()
+                    .any(|p| p.contains(&format!("{inst}/ems"))
+                        || p.contains(&format!("{inst}/ack"))),
+                "{peers:?}"
+            );
+        }
+        other => panic!("expected PeerDied, got {other:?}"),
+    }
 }
 
 #[test]

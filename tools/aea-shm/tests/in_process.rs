@@ -237,3 +237,29 @@ fn dropped_leader_aborts_the_followers() {
     drop(leader);
     assert_eq!(t.join().unwrap(), Tick::Shutdown { aborted: true });
 }
+
+#[test]
+fn split_step_begin_then_end() {
+    let inst = instance("split");
+    let inst2 = inst.clone();
+    let t = thread::spawn(move || follower_loop(inst2, node_ids::EMS, 3));
+    let rig = Rig::open(&inst, "plant").unwrap();
+    let mut leader = LockstepLeader::new(&rig, &[node_ids::EMS], 1_000_000).unwrap();
+    assert!(matches!(
+        leader.end_step(LONG),
+        Err(LockstepError::Protocol { .. })
+    ));
+    for k in 0..3u64 {
+        assert_eq!(leader.begin_step(k * 1_000_000, LONG).unwrap(), k);
+        // (the plant's work that must follow tick k goes here)
+        if k == 1 {
+            assert!(matches!(
+                leader.begin_step(0, LONG),
+                Err(LockstepError::Protocol { .. })
+            ));
+        }
+        assert_eq!(leader.end_step(LONG).unwrap().step, k);
+    }
+    leader.shutdown().unwrap();
+    assert_eq!(t.join().unwrap(), vec![0, 1, 2]);
+}

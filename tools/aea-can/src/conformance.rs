@@ -51,8 +51,10 @@ pub fn sync<B: CanBackend + ?Sized>(a: &mut B, b: &mut B) {
     let deadline = Instant::now() + ARRIVAL_TIMEOUT;
     loop {
         must_send(a, &probe);
-        if let Ok(Some(_)) = b.recv_timeout(Duration::from_millis(100)) {
-            break;
+        match b.recv_timeout(Duration::from_millis(100)) {
+            Ok(Some(_)) => break,
+            Ok(None) => {}
+            Err(e) => panic!("{}: {e}", b.name()),
         }
         assert!(
             Instant::now() < deadline,

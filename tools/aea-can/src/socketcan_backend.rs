@@ -12,7 +12,7 @@
 use std::io;
 use std::time::Duration;
 
-use socketcan::{CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, StandardId};
+use socketcan::{CanSocket, EmbeddedFrame, ExtendedId, Id, Socket, SocketOptions, StandardId};
 
 use crate::backend::{BackendIoError, BackendStats, CanBackend};
 use crate::frame::{CanFrame, CanId, RxFrame};
@@ -37,10 +37,13 @@ impl std::fmt::Debug for SocketCanBackend {
 impl SocketCanBackend {
     /// Opens and binds a raw CAN socket on `iface`.
     pub fn open(iface: &str) -> Result<Self, BackendOpenError> {
-        let socket = CanSocket::open(iface).map_err(|source| BackendOpenError::Interface {
+        let err = |source| BackendOpenError::Interface {
             iface: iface.to_string(),
             source,
-        })?;
+        };
+        let socket = CanSocket::open(iface).map_err(err)?;
+        // Kernel receive timestamps (SO_TIMESTAMPNS) for RxFrame::timestamp.
+        socket.set_recv_timestamp(true).map_err(err)?;
         Ok(SocketCanBackend {
             name: format!("socketcan:{iface}"),
             socket,
@@ -80,8 +83,9 @@ impl SocketCanBackend {
     }
 
     fn read_one(&mut self) -> Result<Option<RxFrame>, BackendIoError> {
-        match self.socket.read_frame_with_timestamp() {
-            Ok((f, timestamp)) => {
+        match self.socket.read_frame_with_timestamps() {
+            Ok((f, ts)) => {
+                let timestamp = ts.socket.unwrap_or_else(std::time::SystemTime::now);
                 let frame = self.convert_rx(&f);
                 Ok(frame.map(|frame| {
                     self.stats.rx_frames += 1;

@@ -1,1 +1,31 @@
-//! Reduced Level 1 / Level 2 models of the on-board systems, the mission profile and the engine.
+//! Reduced Level 1 / Level 2 models of the all-electric aircraft's on-board
+//! systems (paper, sections 2-3), the mission profile and the multi-rate
+//! fixed-step engine of the aea-hil rig.
+//!
+//! - [`ports`]: what the EMS commands ([`ports::Commands`]), what the sensors give
+//!   ([`ports::Measurements`]), and the [`ports::Controller`] trait.
+//! - [`scenario`], [`mission`]: scenario TOML and mission CSV.
+//! - [`models`]: one module per system.
+//! - [`engine`]: [`engine::Plant`], the frame scheduler, the trim.
+//! - [`ode23`]: the paper's variable-step reference solver.
+//! - [`run`]: whole runs with `summary.json` and `trace.csv`.
+//!
+//! ```no_run
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! use plant_emulator::{ports::NoEms, run::{RunOptions, run_scenario}, scenario::Scenario};
+//! let scen = Scenario::load("scenarios/paper.toml")?;
+//! let res = run_scenario(&scen, &mut NoEms, &RunOptions::default(), None)?;
+//! println!("peak {:.1} kW", res.summary.peak_power_kw);
+//! # Ok(()) }
+//! ```
+
+// Numerical code indexes several arrays by the same state index: ranges read clearer there.
+#![allow(clippy::needless_range_loop)]
+
+pub mod engine;
+pub mod mission;
+pub mod models;
+pub mod ode23;
+pub mod ports;
+pub mod run;
+pub mod scenario;

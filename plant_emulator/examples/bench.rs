@@ -1,0 +1,84 @@
+//! Real-time factors of the plant in one run: all Level 1, all Level 2 (fixed
+//! step) and all Level 2 with the ode23 reference, on the paper scenario
+//! without EMS, plus the fixed-vs-ode23 agreement on total power.
+//!
+//! `cargo run --release -p plant_emulator --example bench [-- SCENARIO [UNTIL_S] [ODE_UNTIL_S]]`
+//! Defaults: scenarios/paper.toml, the whole test for the fixed-step runs, 40 s of test for ode23.
+
+use plant_emulator::engine::Solver;
+use plant_emulator::ports::NoEms;
+use plant_emulator::run::{Init, RunOptions, run_scenario};
+use plant_emulator::scenario::{Level, Levels, Scenario};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let path = args.get(1).map_or("scenarios/paper.toml", |s| s.as_str());
+    let base = Scenario::load(path)?;
+    let until: Option<f64> = args.get(2).map(|s| s.parse()).transpose()?;
+    let ode_until: f64 = args
+        .get(3)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(base.test_start_s() + 40.0);
+    let run = |levels: Levels,
+               solver: Solver,
+               until: Option<f64>|
+     -> Result<_, Box<dyn std::error::Error>> {
+        let mut s = base.clone();
+        s.levels = levels;
+        let o = RunOptions {
+            solver,
+            init: Init::Trim,
+            until_s: until,
+            ..RunOptions::default()
+        };
+        Ok(run_scenario(&s, &mut NoEms, &o, None)?)
+    };
+    println!(
+        "{:<28} {:>10} {:>12} {:>12} {:>10}",
+        "case", "sim s", "wall s", "RT factor", "mean kW"
+    );
+    let show = |name: &str, r: &plant_emulator::run::RunResult| {
+        let s = &r.summary;
+        println!(
+            "{:<28} {:>10.1} {:>12.4} {:>12.0} {:>10.3}",
+            name, s.simulated_s, s.wall_s, s.realtime_factor, s.mean_power_kw
+        );
+    };
+    let l1 = run(Levels::all(Level::Level1), Solver::Fixed, until)?;
+    show("all Level 1, fixed", &l1);
+    let l2 = run(Levels::all(Level::Level2), Solver::Fixed, until)?;
+    show("all Level 2, fixed", &l2);
+    let paper = run(base.levels, Solver::Fixed, until)?;
+    show("paper levels, fixed", &paper);
+    let l2s = run(Levels::all(Level::Level2), Solver::Fixed, Some(ode_until))?;
+    show("all Level 2, fixed (short)", &l2s);
+    let ode = run(Levels::all(Level::Level2), Solver::Ode23, Some(ode_until))?;
+    show("all Level 2, ode23 (short)", &ode);
+    let st = ode.summary.ode23_steps;
+    println!(
+        "ode23: {} steps, {} rejected, {} evaluations",
+        st[0], st[1], st[2]
+    );
+    // agreement on the 0.1 s trace of total power
+    let (a, b) = (&l2s.trace, &ode.trace);
+    let n = a.len().min(b.len());
+    let mut max_rel: f64 = 0.0;
+    for k in 0..n {
+        max_rel = max_rel.max((a[k][1] - b[k][1]).abs() / b[k][1].abs().max(1.0));
+    }
+    let mean_rel =
+        (l2s.summary.mean_power_kw - ode.summary.mean_power_kw).abs() / ode.summary.mean_power_kw;
+    println!(
+        "fixed vs ode23 (all Level 2, {n} samples): max |dP|/P = {:.3} %, mean power differs by {:.4} %",
+        100.0 * max_rel,
+        100.0 * mean_rel
+    );
+    println!(
+        "speed: fixed {:.0}x, ode23 {:.0}x real time: fixed is {:.1} times faster",
+        l2s.summary.realtime_factor,
+        ode.summary.realtime_factor,
+        l2s.summary.realtime_factor / ode.summary.realtime_factor
+    );
+    Ok(())
+}

@@ -1,0 +1,268 @@
+//! The plant's ports: what a controller (the EMS) sets, what the sensors give,
+//! and the [`Controller`] trait through which any EMS drives the plant.
+//!
+//! The plant never knows who controls it: `aea simulate` links the firmware
+//! in-process through [`Controller`], `aea plant` maps the same [`Commands`] and
+//! [`Measurements`] onto CAN and shared memory. Channel indices, ECS modes and
+//! SSPC states follow `docs/channels.md`.
+//!
+//! ```
+//! use plant_emulator::ports::{Commands, Controller, Measurements, NoEms};
+//! let mut ems = NoEms;
+//! let mut cmd = Commands::default();
+//! ems.on_frame(0, 0.0, &Measurements::default(), &mut cmd);
+//! assert_eq!(cmd.supply_fraction, [1.0; 7]);
+//! ```
+
+/// Number of SSPC load channels (docs/channels.md).
+pub const N_CHANNELS: usize = 11;
+/// Number of channels the EMS may command (indices 0..=6).
+pub const N_SHEDDABLE: usize = 7;
+
+/// Channel indices of docs/channels.md.
+pub mod ch {
+    /// Equipment / furnishing (A, 3 kW).
+    pub const EQUIP_FURN: usize = 0;
+    /// Internal lights (B, 2 kW).
+    pub const INT_LIGHTS: usize = 1;
+    /// In-flight entertainment (C, 1 kW).
+    pub const IFE: usize = 2;
+    /// IPS anti-icing parting strips.
+    pub const IPS_PARTING: usize = 3;
+    /// IPS de-icing zone 1.
+    pub const IPS_ZONE1: usize = 4;
+    /// IPS de-icing zone 2.
+    pub const IPS_ZONE2: usize = 5;
+    /// IPS de-icing zone 3.
+    pub const IPS_ZONE3: usize = 6;
+    /// Environmental control system (only through the ECS mode).
+    pub const ECS: usize = 7;
+    /// Flight control system (never reduced).
+    pub const FCS: usize = 8;
+    /// Landing gear system (never reduced).
+    pub const LGS: usize = 9;
+    /// Avionics and external lights (never reduced).
+    pub const AVIONICS: usize = 10;
+    /// Names, in index order, as in docs/channels.md.
+    pub const NAMES: [&str; super::N_CHANNELS] = [
+        "EQUIP_FURN",
+        "INT_LIGHTS",
+        "IFE",
+        "IPS_PARTING",
+        "IPS_ZONE1",
+        "IPS_ZONE2",
+        "IPS_ZONE3",
+        "ECS",
+        "FCS",
+        "LGS",
+        "AVIONICS",
+    ];
+}
+
+/// ECS operative modes (docs/channels.md): 0 FULL .. 4 MIN.
+pub mod ecs_mode {
+    /// Normal operation, full demand.
+    pub const FULL: u8 = 0;
+    /// Reduced compressor flow, first step.
+    pub const ECO1: u8 = 1;
+    /// Second step.
+    pub const ECO2: u8 = 2;
+    /// Third step.
+    pub const ECO3: u8 = 3;
+    /// Minimum ventilation that keeps the cabin within limits.
+    pub const MIN: u8 = 4;
+}
+
+/// What the EMS sets each frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Commands {
+    /// Commanded supply fraction (SSPC output voltage / bus voltage, 0..1) of channels 0..=6.
+    pub supply_fraction: [f64; N_SHEDDABLE],
+    /// Commanded ECS operative mode, 0 (FULL) ..= 4 (MIN); larger values are read as MIN.
+    pub ecs_mode: u8,
+}
+
+impl Default for Commands {
+    fn default() -> Self {
+        Commands {
+            supply_fraction: [1.0; N_SHEDDABLE],
+            ecs_mode: ecs_mode::FULL,
+        }
+    }
+}
+
+/// SSPC channel state (docs/channels.md value table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum SspcState {
+    /// Switched off (commanded 0 or not yet enabled).
+    #[default]
+    Off = 0,
+    /// Full supply.
+    On = 1,
+    /// Partial supply (voltage fading).
+    Faded = 2,
+    /// Tripped by the I2t (wire heating) protection.
+    TripI2t = 3,
+    /// Tripped by the instantaneous over-current protection.
+    TripInstant = 4,
+    /// Stuck open.
+    FailOpen = 5,
+    /// Stuck closed.
+    FailClosed = 6,
+}
+
+/// Flight phase code of the mission profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum FlightPhase {
+    /// On ground.
+    Ground = 0,
+    /// Take-off / initial climb.
+    Climb = 1,
+    /// Cruise or hold.
+    #[default]
+    Cruise = 2,
+    /// Approach.
+    Approach = 3,
+    /// Go-around.
+    GoAround = 4,
+}
+
+impl FlightPhase {
+    /// From the CSV code; unknown codes read as cruise.
+    pub fn from_code(c: u8) -> Self {
+        match c {
+            0 => FlightPhase::Ground,
+            1 => FlightPhase::Climb,
+            3 => FlightPhase::Approach,
+            4 => FlightPhase::GoAround,
+            _ => FlightPhase::Cruise,
+        }
+    }
+}
+
+/// One SSPC channel as its sensors see it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ChannelMeas {
+    /// Power delivered to the load, kW.
+    pub power_kw: f64,
+    /// Channel current (bus side, average), A.
+    pub current_a: f64,
+    /// Channel output voltage (supply fraction x bus voltage), V.
+    pub voltage_v: f64,
+    /// SSPC state.
+    pub state: SspcState,
+    /// Actual supply fraction (after the soft ramp), 0..1.
+    pub supply_fraction: f64,
+}
+
+/// ECS outputs and flags.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EcsMeas {
+    /// Mode the ECS is actually in (the command, once accepted).
+    pub actual_mode: u8,
+    /// Absorbed electrical power, kW.
+    pub power_kw: f64,
+    /// Compressor cannot reduce flow further without losing its stall margin.
+    pub stall_margin_low: bool,
+    /// Cabin temperature out of range (more than 1 degC from the reference).
+    pub cabin_temp_oor: bool,
+    /// The lowest-power mode (largest mode value) the ECS accepts now.
+    pub min_mode_allowed: u8,
+    /// Compressor stall margin, fraction of flow (flow - surge flow) / flow.
+    pub stall_margin: f64,
+    /// Outlet (supply) mass flow, kg/s.
+    pub outlet_mass_flow_kg_s: f64,
+    /// Outlet (supply) air temperature, degC.
+    pub outlet_temp_c: f64,
+    /// Outlet temperature target set by the cabin temperature controller, degC.
+    pub target_temp_c: f64,
+}
+
+/// IPS status.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct IpsMeas {
+    /// De-icing zones heating now: bit 0 = zone 1, bit 1 = zone 2, bit 2 = zone 3.
+    pub active_zones: u8,
+    /// Icing detected (icing severity > 0).
+    pub icing: bool,
+    /// Icing severity of the mission, 0 none .. 3 severe.
+    pub icing_level: u8,
+    /// Total IPS power, kW.
+    pub power_kw: f64,
+}
+
+/// Cabin state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CabinMeas {
+    /// Mean passenger-cabin air temperature, degC.
+    pub cabin_temp_c: f64,
+    /// Cockpit air temperature, degC.
+    pub cockpit_temp_c: f64,
+    /// Cabin temperature reference, degC.
+    pub temp_ref_c: f64,
+    /// Cabin pressure, mbar.
+    pub pressure_mbar: f64,
+    /// Cabin pressure set point of the outflow-valve controller, mbar.
+    pub pressure_setpoint_mbar: f64,
+}
+
+/// Flight state from the mission.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FlightMeas {
+    /// Pressure altitude, m.
+    pub altitude_m: f64,
+    /// True air speed, m/s.
+    pub tas_mps: f64,
+    /// Outside air temperature, K.
+    pub oat_k: f64,
+    /// Flight phase.
+    pub phase: FlightPhase,
+    /// Gear commanded down.
+    pub gear_down_cmd: bool,
+}
+
+/// What the sensors give, once per frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurements {
+    /// Simulation time at the end of the frame, s (test starts at 150 s).
+    pub t_s: f64,
+    /// Frames completed.
+    pub frame: u64,
+    /// Generator output current, A.
+    pub gen_current_a: f64,
+    /// Bus (DC link) voltage, V.
+    pub gen_voltage_v: f64,
+    /// Generator online and regulating.
+    pub gen_available: bool,
+    /// Per channel (all 11).
+    pub channels: [ChannelMeas; N_CHANNELS],
+    /// ECS.
+    pub ecs: EcsMeas,
+    /// IPS.
+    pub ips: IpsMeas,
+    /// Cabin.
+    pub cabin: CabinMeas,
+    /// Flight state.
+    pub flight: FlightMeas,
+    /// EPGS internal loss, kW.
+    pub epgs_loss_kw: f64,
+    /// Total power: all loads + EPGS internal loss (generator shaft power), kW.
+    pub total_power_kw: f64,
+}
+
+/// Anything that drives the plant: called once per 1 ms frame, before the frame is stepped.
+pub trait Controller {
+    /// Reads the measurements of the last frame and updates the commands in place.
+    fn on_frame(&mut self, frame: u64, t_s: f64, meas: &Measurements, cmd: &mut Commands);
+}
+
+/// No EMS: the commands stay at their defaults (all supplies full, ECS FULL).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoEms;
+
+impl Controller for NoEms {
+    #[inline]
+    fn on_frame(&mut self, _frame: u64, _t_s: f64, _meas: &Measurements, _cmd: &mut Commands) {}
+}

@@ -16,7 +16,7 @@ use iceoryx2::prelude::*;
 
 use crate::error::{OpenError, PublishError, ReceiveError};
 use crate::payload::{AnalogSample, ClockTick, StepAck, TelemetryRecord};
-use crate::rig::{Rig, Svc, remove_stale_resources};
+use crate::rig::{DeadNode, Rig, Svc, remove_stale_resources};
 
 /// Event id sent after every sample.
 const EVENT_SAMPLE: usize = 1;
@@ -171,6 +171,7 @@ fn open_services<T: Payload>(
 #[derive(Debug)]
 pub struct Publisher<T: Payload> {
     service: String,
+    peer_prefix: String,
     backpressure_limit: Duration,
     publisher: iceoryx2::port::publisher::Publisher<Svc, T, ()>,
     notifier: Notifier<Svc>,
@@ -211,6 +212,7 @@ impl<T: Payload> Publisher<T> {
             .map_err(|e| port_err("publisher", format!("update_connections: {e:?}")))?;
         Ok(Self {
             service,
+            peer_prefix: rig.peer_prefix(),
             backpressure_limit: limit,
             publisher,
             notifier,
@@ -247,6 +249,15 @@ impl<T: Payload> Publisher<T> {
         let reached = match sample.send() {
             Ok(n) => n,
             Err(SendError::UnableToDeliver) => {
+                // A reader that stopped reading may have died: say so if it did.
+                if let Ok(dead) = remove_stale_resources(&self.peer_prefix)
+                    && !dead.is_empty()
+                {
+                    return Err(PublishError::PeerDied {
+                        service: self.service.clone(),
+                        peers: dead.into_iter().map(DeadNode::describe).collect(),
+                    });
+                }
                 return Err(PublishError::Undeliverable {
                     service: self.service.clone(),
                     limit: self.backpressure_limit,
@@ -464,12 +475,6 @@ impl<T: Payload> Subscriber<T> {
             service: self.service.clone(),
             reason: e.to_string(),
         })?;
-        Ok(dead
-            .into_iter()
-            .map(|d| match d.pid {
-                Some(pid) => format!("{} (pid {pid})", d.name),
-                None => d.name,
-            })
-            .collect())
+        Ok(dead.into_iter().map(DeadNode::describe).collect())
     }
 }

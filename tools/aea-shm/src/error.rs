@@ -87,6 +87,15 @@ pub enum PublishError {
         /// The backpressure limit that ran out.
         limit: Duration,
     },
+    /// Like [`PublishError::Undeliverable`], and the reader turned out to be dead: a process of
+    /// this rig instance died (its resources have been removed).
+    #[error("peer died on {service:?}: {}", peers.join(", "))]
+    PeerDied {
+        /// The iceoryx2 service name.
+        service: String,
+        /// Node names of the dead peers.
+        peers: Vec<String>,
+    },
     /// Sending the sample failed.
     #[error("cannot send on {service:?}: {reason}")]
     Send {
@@ -191,10 +200,19 @@ pub enum LockstepError {
     ShutDown,
     /// Publishing a tick or an acknowledgement failed.
     #[error(transparent)]
-    Publish(#[from] PublishError),
+    Publish(PublishError),
     /// Receiving a tick or an acknowledgement failed.
     #[error(transparent)]
     Receive(ReceiveError),
+}
+
+impl From<PublishError> for LockstepError {
+    fn from(e: PublishError) -> Self {
+        match e {
+            PublishError::PeerDied { peers, .. } => LockstepError::PeerDied { peers },
+            other => LockstepError::Publish(other),
+        }
+    }
 }
 
 impl From<ReceiveError> for LockstepError {

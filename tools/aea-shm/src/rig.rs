@@ -101,6 +101,16 @@ pub struct DeadNode {
     pub removed: bool,
 }
 
+impl DeadNode {
+    /// `name (pid N)`, for error messages.
+    pub fn describe(self) -> String {
+        match self.pid {
+            Some(pid) => format!("{} (pid {pid})", self.name),
+            None => self.name,
+        }
+    }
+}
+
 /// Finds every iceoryx2 node on this machine whose process died without cleaning up (SIGKILL,
 /// crash), removes its stale resources (its ports leave every service; services nobody
 /// holds any more disappear from `/dev/shm` and `/tmp/iceoryx2`), and returns those whose name

@@ -11,8 +11,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use aea_shm::{
-    AnalogSample, LockstepError, LockstepFollower, LockstepLeader, Rig, RigOptions, Tick, node_ids,
-    remove_stale_resources,
+    AnalogSample, LockstepError, LockstepFollower, LockstepLeader, Payload, PublishError, Rig,
+    RigOptions, TelemetryRecord, Tick, node_ids, remove_stale_resources,
 };
 
 const PEER_ENV: &str = "AEA_SHM_TEST_PEER";
@@ -188,6 +188,13 @@ fn peer_main() {
             say("STUCK");
             block_forever();
         }
+        "recorder-stuck" => {
+            let rig = Rig::open(&inst, "recorder").unwrap();
+            let mut telemetry = rig.telemetry_subscriber().unwrap();
+            assert!(telemetry.wait_for_publisher(LONG).unwrap());
+            say("READY");
+            block_forever(); // never reads
+        }
         "crash-holding-ports" => {
             let rig = Rig::open(&inst, "plant").unwrap();
             let _leader = LockstepLeader::new(&rig, &[node_ids::EMS], STEP_NS).unwrap();
@@ -292,6 +299,39 @@ fn dead_notifier_event_wakes_the_leader_when_another_process_cleans_up() {
                     .iter()
                     .any(|p| p.contains(&format!("{inst}/ems"))
                         || p.contains(&format!("{inst}/ack"))),
+                "{peers:?}"
+            );
+        }
+        other => panic!("expected PeerDied, got {other:?}"),
+    }
+}
+
+#[test]
+fn telemetry_publisher_reports_a_dead_reader() {
+    let _serial = serial();
+    let inst = instance("deadreader");
+    let options = RigOptions {
+        backpressure_limit: Duration::from_millis(200),
+        ..RigOptions::default()
+    };
+    let rig = Rig::open_with(&inst, "plant", options).unwrap();
+    let telemetry = rig.telemetry_publisher().unwrap();
+    let (mut peer, lines) = Peer::spawn("recorder-stuck", &inst);
+    expect_line(&lines, "READY");
+    // Fill the reader's buffer: every record is delivered, none dropped.
+    for k in 0..TelemetryRecord::QOS.buffer as u64 {
+        let r = TelemetryRecord::from_values(k, k, &[k as f32]).unwrap();
+        assert_eq!(telemetry.publish(&r).unwrap(), 1);
+    }
+    sigkill(peer.pid());
+    peer.child.wait().unwrap();
+    // The next record cannot be delivered; the publisher finds out why.
+    match telemetry.publish(&TelemetryRecord::empty(999, 0)) {
+        Err(PublishError::PeerDied { peers, .. }) => {
+            assert!(
+                peers
+                    .iter()
+                    .any(|p| p.contains(&format!("{inst}/recorder"))),
                 "{peers:?}"
             );
         }

@@ -240,3 +240,451 @@ fn log_health_changes(log: &mut EventLog, now_us: u64, prev: &GroupHealth, now: 
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{
+        Channel, EcsMode, InputHealth, SheddableChannel as S, SspcCardHealth, SspcState,
+        SupplyFraction,
+    };
+
+    const PERIOD_US: u64 = 10_000;
+
+    /// An EMS on a bench: healthy inputs, a total power set by hand, every
+    /// channel drawing its nominal power times the square of its command.
+    struct Bench {
+        ems: Ems,
+        now: u64,
+        inputs: EmsInputs,
+        out: EmsOutputs,
+    }
+
+    impl Bench {
+        fn new(cfg: EmsConfig) -> Self {
+            let mut inputs = EmsInputs::default();
+            inputs.generator.available = true;
+            inputs.generator.health = InputHealth::Ok;
+            inputs.generator.voltage_v = 270.0;
+            inputs.sspc_health = SspcCardHealth::all(InputHealth::Ok);
+            inputs.ecs.health = InputHealth::Ok;
+            inputs.ecs.min_mode_allowed = EcsMode::Min;
+            inputs.ecs.power_kw = 75.0;
+            let ems = Ems::new(cfg).unwrap();
+            let out = *ems.outputs();
+            let mut b = Bench {
+                ems,
+                now: 0,
+                inputs,
+                out,
+            };
+            b.refresh_loads();
+            b
+        }
+
+        fn refresh_loads(&mut self) {
+            let nominal = self.ems.config().nominal_kw;
+            for s in S::ALL {
+                let f = self.out.supply.get(s).get();
+                let m = self.inputs.load_mut(s.channel()).unwrap();
+                m.power_kw = nominal[s.index()] * f * f;
+                m.voltage_v = 270.0 * f;
+                m.state = if f >= 1.0 {
+                    SspcState::On
+                } else {
+                    SspcState::Faded
+                };
+            }
+            for ch in [Channel::Ecs, Channel::Fcs, Channel::Lgs, Channel::Avionics] {
+                self.inputs.load_mut(ch).unwrap().state = SspcState::On;
+            }
+        }
+
+        fn set_total_kw(&mut self, kw: f32) {
+            self.inputs.generator.current_a = kw * 1000.0 / 270.0;
+        }
+
+        /// Steps every 10 ms for `secs` at a constant total.
+        fn run(&mut self, kw: f32, secs: f32) -> EmsOutputs {
+            self.set_total_kw(kw);
+            let n = (secs * 100.0) as u32;
+            for _ in 0..n {
+                self.tick();
+            }
+            self.out
+        }
+
+        fn tick(&mut self) -> EmsOutputs {
+            self.now += PERIOD_US;
+            self.inputs.generator.sample_time_us = self.now;
+            self.inputs.ecs.actual_mode = self.out.ecs_mode;
+            self.out = self.ems.step(self.now, &self.inputs);
+            self.refresh_loads();
+            self.out
+        }
+
+        fn shed_events(&self) -> Vec<(u64, S)> {
+            self.ems
+                .events()
+                .filter_map(|e| match e.kind {
+                    EventKind::Shed(ch, _) => Some((e.time_us, ch)),
+                    _ => None,
+                })
+                .collect()
+        }
+    }
+
+    fn paper() -> Bench {
+        Bench::new(EmsConfig::default())
+    }
+
+    #[test]
+    fn below_the_threshold_nothing_happens() {
+        let mut b = paper();
+        let out = b.run(100.0, 30.0);
+        assert_eq!(out.supply, crate::SupplyCommands::ALL_FULL);
+        assert_eq!(out.ecs_mode, EcsMode::Full);
+        assert_eq!(out.status.state, EmsState::Monitoring);
+        assert!(!out.status.overload);
+        assert!((out.status.power_kw - 100.0).abs() < 0.1);
+        assert_eq!(b.ems.events().count(), 0);
+    }
+
+    #[test]
+    fn overload_sheds_one_channel_per_step_in_priority_order() {
+        let mut b = paper();
+        b.run(100.0, 1.0);
+        let out = b.run(120.0, 0.5);
+        assert!(out.status.overload);
+        assert_eq!(out.status.state, EmsState::Shedding);
+        let sheds = b.shed_events();
+        let order: Vec<S> = sheds.iter().map(|(_, ch)| *ch).collect();
+        let expected: Vec<S> = b.ems.config().priority.iter().collect();
+        assert_eq!(order, expected);
+        for w in sheds.windows(2) {
+            assert!(w[1].0 - w[0].0 >= u64::from(b.ems.config().shed_step_us));
+        }
+        for s in S::ALL {
+            assert_eq!(out.supply.get(s), s.floor(), "{s:?} at its floor");
+        }
+        assert_eq!(out.supply.get(S::IpsZone1).get(), 0.5);
+        assert_eq!(out.supply.get(S::Ife).get(), 0.0);
+        assert_eq!(out.status.shed_level, 7);
+        assert_eq!(out.status.sspc_switchings, 7);
+    }
+
+    #[test]
+    fn a_fast_rise_is_an_overload_before_the_threshold() {
+        let mut b = paper();
+        b.run(90.0, 1.0);
+        // 200 kW/s: crosses 105 kW within the 100 ms horizon while still below it.
+        let mut flagged_below = false;
+        for k in 0..60 {
+            b.set_total_kw(90.0 + 2.0 * k as f32);
+            let out = b.tick();
+            if out.status.overload && out.status.power_kw < 105.0 {
+                flagged_below = true;
+                break;
+            }
+        }
+        assert!(
+            flagged_below,
+            "the rate look-ahead flags the overload early"
+        );
+        assert!(b.out.status.rate_kw_per_s > 50.0);
+    }
+
+    #[test]
+    fn the_ecs_steps_down_one_mode_per_dwell_while_loads_stay_shed() {
+        let mut b = paper();
+        let out = b.run(120.0, 0.9);
+        assert_eq!(
+            out.ecs_mode,
+            EcsMode::Full,
+            "not before the overload persisted 1 s"
+        );
+        let out = b.run(120.0, 0.2);
+        assert_eq!(out.ecs_mode, EcsMode::Eco1);
+        let out = b.run(120.0, 9.5);
+        assert_eq!(out.ecs_mode, EcsMode::Eco1, "dwell of 10 s");
+        let out = b.run(120.0, 1.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco2);
+        let out = b.run(120.0, 60.0);
+        assert_eq!(out.ecs_mode, EcsMode::Min);
+        assert_eq!(out.status.ecs_mode_changes, 4);
+    }
+
+    #[test]
+    fn the_ecs_flags_stop_the_low_frequency_action() {
+        for flag in 0..3 {
+            let mut b = paper();
+            match flag {
+                0 => b.inputs.ecs.stall_margin_low = true,
+                1 => b.inputs.ecs.cabin_temp_oor = true,
+                _ => b.inputs.ecs.min_mode_allowed = EcsMode::Eco1,
+            }
+            let out = b.run(120.0, 60.0);
+            let floor = if flag == 2 {
+                EcsMode::Eco1
+            } else {
+                EcsMode::Full
+            };
+            assert_eq!(out.ecs_mode, floor, "flag {flag}");
+        }
+    }
+
+    #[test]
+    fn a_rising_min_mode_allowed_forces_the_ecs_up_at_once() {
+        let mut b = paper();
+        let out = b.run(120.0, 15.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco2);
+        b.inputs.ecs.min_mode_allowed = EcsMode::Eco1;
+        let out = b.tick();
+        assert_eq!(out.ecs_mode, EcsMode::Eco1, "forced, no dwell");
+        assert!(matches!(
+            b.ems.events().last().map(|e| e.kind),
+            Some(EventKind::EcsForced(EcsMode::Eco1))
+        ));
+        let out = b.run(120.0, 60.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco1);
+    }
+
+    #[test]
+    fn the_ecs_is_not_lowered_again_before_it_runs_the_last_command() {
+        let mut b = paper();
+        b.run(120.0, 1.5);
+        assert_eq!(b.out.ecs_mode, EcsMode::Eco1);
+        for _ in 0..3000 {
+            b.now += PERIOD_US;
+            b.inputs.generator.sample_time_us = b.now;
+            b.inputs.ecs.actual_mode = EcsMode::Full; // the ECS has not followed
+            b.out = b.ems.step(b.now, &b.inputs);
+        }
+        assert_eq!(b.out.ecs_mode, EcsMode::Eco1);
+    }
+
+    #[test]
+    fn restore_waits_for_the_hysteresis_and_the_dwell_and_runs_in_reverse() {
+        let mut b = paper();
+        b.run(120.0, 0.5);
+        assert_eq!(b.out.status.shed_level, 7);
+        // Between threshold - hysteresis and the threshold: hold.
+        let out = b.run(102.0, 5.0);
+        assert_eq!(out.status.shed_level, 7);
+        // Margin: one channel per 2 s, the last shed first.
+        let out = b.run(90.0, 1.9);
+        assert_eq!(out.status.shed_level, 7, "margin must hold 2 s");
+        assert_eq!(out.status.state, EmsState::Restoring);
+        let out = b.run(90.0, 0.2);
+        assert_eq!(out.status.shed_level, 6);
+        assert_eq!(out.supply.get(S::IpsParting), SupplyFraction::FULL);
+        let out = b.run(90.0, 1.7);
+        assert_eq!(out.status.shed_level, 6);
+        let out = b.run(90.0, 13.0);
+        assert_eq!(out.status.shed_level, 0);
+        let restores: Vec<S> = b
+            .ems
+            .events()
+            .filter_map(|e| match e.kind {
+                EventKind::Restore(ch, _) => Some(ch),
+                _ => None,
+            })
+            .collect();
+        let mut expected: Vec<S> = b.ems.config().priority.iter().collect();
+        expected.reverse();
+        assert_eq!(restores, expected);
+    }
+
+    #[test]
+    fn the_ecs_is_raised_back_to_full_once_everything_is_restored() {
+        let mut b = paper();
+        b.run(120.0, 15.0);
+        assert_eq!(b.out.ecs_mode, EcsMode::Eco2);
+        let out = b.run(80.0, 120.0);
+        assert_eq!(out.status.shed_level, 0);
+        assert_eq!(out.ecs_mode, EcsMode::Full);
+        assert_eq!(out.status.state, EmsState::Monitoring);
+    }
+
+    #[test]
+    fn a_stale_generator_holds_safe_on_the_channel_sum_and_recovers() {
+        let mut b = paper();
+        b.run(120.0, 0.5);
+        b.run(90.0, 1.0);
+        assert_eq!(b.out.status.shed_level, 7);
+        // Samples stop: the sample time freezes.
+        let frozen = b.inputs.generator.sample_time_us;
+        for _ in 0..500 {
+            b.now += PERIOD_US;
+            b.inputs.generator.sample_time_us = frozen;
+            b.out = b.ems.step(b.now, &b.inputs);
+        }
+        let out = b.out;
+        assert_eq!(out.status.health.generator, InputHealth::Stale);
+        assert_eq!(out.status.state, EmsState::HoldSafe);
+        assert_eq!(out.status.shed_level, 7, "nothing restored while degraded");
+        let sum: f32 = b.inputs.loads.iter().map(|m| m.power_kw.max(0.0)).sum();
+        assert!(
+            (out.status.power_kw - (sum + 2.0)).abs() < 1e-3,
+            "channel sum + EPGS loss"
+        );
+        assert_eq!(out.status.rate_kw_per_s, 0.0);
+        assert!(
+            b.ems
+                .events()
+                .any(|e| e.kind == EventKind::Degraded(InputGroup::Generator, InputHealth::Stale))
+        );
+        // Samples return: recovered, restored later.
+        let out = b.run(90.0, 20.0);
+        assert_eq!(out.status.health.generator, InputHealth::Ok);
+        assert_eq!(out.status.shed_level, 0);
+        assert!(
+            b.ems
+                .events()
+                .any(|e| e.kind == EventKind::Recovered(InputGroup::Generator))
+        );
+    }
+
+    #[test]
+    fn implausible_or_unusable_measurements_assume_the_worst_case() {
+        // NaN voltage with a stale SSPC card: nothing to estimate from.
+        let mut b = paper();
+        b.inputs.generator.voltage_v = f32::NAN;
+        b.inputs.sspc_health.ips = InputHealth::Stale;
+        let out = b.run(50.0, 1.0);
+        assert_eq!(out.status.health.generator, InputHealth::Corrupt);
+        assert_eq!(out.status.health.sspc_ips, InputHealth::Stale);
+        assert_eq!(out.status.power_kw, 158.0);
+        assert_eq!(
+            out.status.shed_level, 7,
+            "worst case: shed everything sheddable"
+        );
+        assert_eq!(out.status.state, EmsState::HoldSafe);
+        assert_eq!(out.status.health.degraded_bits(), 0b101);
+        for c in crate::CriticalChannel::ALL {
+            assert_eq!(out.supply_fraction(c.channel()), SupplyFraction::FULL);
+        }
+        // Generator off line: the same.
+        let mut b = paper();
+        b.inputs.generator.available = false;
+        let out = b.run(50.0, 1.0);
+        assert_eq!(out.status.power_kw, 158.0);
+        assert!(!out.status.generator_available);
+        assert_eq!(out.status.shed_level, 7);
+    }
+
+    #[test]
+    fn a_degraded_ecs_group_freezes_the_mode_command() {
+        let mut b = paper();
+        b.run(120.0, 1.5);
+        assert_eq!(b.out.ecs_mode, EcsMode::Eco1);
+        b.inputs.ecs.health = InputHealth::Corrupt;
+        let out = b.run(120.0, 60.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco1, "no lowering without flags");
+        let out = b.run(70.0, 120.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco1, "no raising either");
+        assert_eq!(out.status.state, EmsState::HoldSafe);
+        b.inputs.ecs.health = InputHealth::Ok;
+        let out = b.run(70.0, 60.0);
+        assert_eq!(out.ecs_mode, EcsMode::Full);
+    }
+
+    #[test]
+    fn time_going_backwards_never_shortens_a_dwell() {
+        let mut b = paper();
+        b.run(120.0, 1.5);
+        assert_eq!(b.out.ecs_mode, EcsMode::Eco1);
+        // Jump back 1000 s, then run 9 s of real time: still within the ECS dwell.
+        b.now = b.now.saturating_sub(1_000_000_000);
+        let out = b.run(120.0, 8.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco1);
+        let out = b.run(120.0, 2.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco2);
+    }
+
+    fn predictive() -> Bench {
+        Bench::new(EmsConfig::with_strategy(Strategy::Predictive))
+    }
+
+    #[test]
+    fn predictive_sheds_the_excess_in_one_action_partially() {
+        let mut b = predictive();
+        b.run(100.0, 1.0);
+        // 110 kW: excess over 104.5 kW is 5.5 kW, plus the 2 kW band = 7.5 kW.
+        let out = b.run(110.0, 0.01);
+        let sheds = b.shed_events();
+        assert!(
+            sheds.iter().all(|(t, _)| *t == sheds[0].0),
+            "one action: {sheds:?}"
+        );
+        // A, B, C (6 kW) go whole (under 5 kW each), then IPS_ZONE3 (15 kW) partially.
+        assert_eq!(out.supply.get(S::Ife).get(), 0.0);
+        assert_eq!(out.supply.get(S::EquipFurn).get(), 0.0);
+        assert_eq!(out.supply.get(S::IntLights).get(), 0.0);
+        let z3 = out.supply.get(S::IpsZone3).get();
+        assert!((z3 - 0.9).abs() < 1e-4, "zone 3 at {z3}");
+        assert_eq!(out.supply.get(S::IpsZone2), SupplyFraction::FULL);
+        assert_eq!(out.status.sspc_switchings, 4);
+    }
+
+    #[test]
+    fn predictive_pre_fades_an_idle_system_that_would_overload_on_switch_on() {
+        let mut b = predictive();
+        // The IPS card reports every channel off: its system is not on yet.
+        b.inputs.sspc_health.ips = InputHealth::Ok;
+        let ips: Vec<S> = S::ALL.into_iter().filter(|s| s.is_ips()).collect();
+        let mut out = b.out;
+        for _ in 0..100 {
+            b.set_total_kw(88.0);
+            out = b.tick();
+            for s in &ips {
+                let m = b.inputs.load_mut(s.channel()).unwrap();
+                m.state = SspcState::Off;
+                m.power_kw = 0.0;
+            }
+        }
+        // 88 + 65 kW would cross; at 50 % the switch-on adds 16.25 kW: 104.25 < 104.5.
+        for s in &ips {
+            assert_eq!(out.supply.get(*s), SupplyFraction::HALF, "{s:?}");
+        }
+        assert_eq!(
+            out.supply.get(S::Ife),
+            SupplyFraction::FULL,
+            "running loads untouched"
+        );
+        assert_eq!(
+            out.ecs_mode,
+            EcsMode::Full,
+            "no ECS pressure for a system that is off"
+        );
+    }
+
+    #[test]
+    fn predictive_raises_the_ecs_only_when_the_next_mode_fits() {
+        let mut b = predictive();
+        b.run(120.0, 15.0);
+        assert_eq!(b.out.ecs_mode, EcsMode::Eco2);
+        // 84 kW: everything restored (the largest, 15 kW, fits under 100 kW),
+        // but Eco1 would add up to 63.75 - 54 = 9.75 kW, plus the 8 kW reserve.
+        b.inputs.ecs.power_kw = 54.0;
+        let out = b.run(84.0, 120.0);
+        assert_eq!(out.status.shed_level, 0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco2, "84 + 9.75 + 8 > 100");
+        let out = b.run(80.0, 60.0);
+        assert!(out.ecs_mode < EcsMode::Eco2, "80 + 9.75 + 8 <= 100");
+    }
+
+    #[test]
+    fn every_action_is_logged() {
+        let mut b = paper();
+        b.run(120.0, 12.0);
+        let kinds: Vec<EventKind> = b.ems.events().map(|e| e.kind).collect();
+        assert!(
+            kinds
+                .iter()
+                .any(|k| matches!(k, EventKind::Shed(S::Ife, f) if f.get() == 0.0))
+        );
+        assert!(kinds.contains(&EventKind::EcsLower(EcsMode::Eco1)));
+        assert_eq!(b.ems.events_dropped(), 0);
+    }
+}

@@ -363,7 +363,7 @@ def test_arbitration_lowest_id_wins_among_pending(start_hub):
     settle(nodes[1], rx, nodes[0], nodes[2])
     settle(nodes[2], rx, nodes[0], nodes[1])
     nodes[0].send(can.Message(arbitration_id=0x700, is_extended_id=False, data=[0] * 8))
-    time.sleep(0.002)
+    time.sleep(0.004)  # on the wire first; the two below arrive during its 13.5 ms
     nodes[1].send(can.Message(arbitration_id=0x300, is_extended_id=False, data=[1]))
     nodes[2].send(can.Message(arbitration_id=0x100, is_extended_id=False, data=[2]))
     got = [m.arbitration_id for m in recv_n(rx, 3)]

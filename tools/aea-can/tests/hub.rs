@@ -84,6 +84,9 @@ fn physics_chains_frames_at_their_wire_time_and_arbitrates_by_id() {
     // a occupies the bus; while it transmits a burst from a and b queues.
     a.send(&frame(CanId::Standard(0x7F0), &[0; 8]))
         .expect("send");
+    // Let it reach the wire first (the two clients' frames travel through
+    // different hub threads); the burst then arrives during its 13.5 ms.
+    std::thread::sleep(Duration::from_millis(4));
     for i in 0..5u8 {
         a.send(&frame(CanId::Standard(0x400 + i as u16), &[i; 8]))
             .expect("send");

@@ -44,6 +44,24 @@ pub enum Strategy {
     Predictive,
 }
 
+impl Strategy {
+    /// Every strategy.
+    pub const ALL: [Strategy; 2] = [Strategy::PaperThreshold, Strategy::Predictive];
+
+    /// The name a scenario file uses: `"paper"` or `"predictive"`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Strategy::PaperThreshold => "paper",
+            Strategy::Predictive => "predictive",
+        }
+    }
+
+    /// The strategy of a scenario file's name (`"paper"`, `"predictive"`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Strategy::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
 /// The channels the EMS may shed, first shed first; restore runs in the
 /// reverse order. Channels not listed are never shed. No duplicates, not
 /// empty (checked at construction).
@@ -204,6 +222,10 @@ pub struct EmsConfig {
     pub ecs_raise_dwell_us: u32,
     /// The shedding order, first shed first.
     pub priority: PriorityOrder,
+    /// Lowest supply fraction commanded on an IPS channel. Default 0.5
+    /// (paper 3.1: "a 50 % voltage supply reduction for IPS"); may only be
+    /// raised (the scenario's `ips_min_fraction`), never below 0.5.
+    pub ips_min_fraction: f32,
     /// Full-supply power of each sheddable channel, by channel index, used
     /// when its measurement is missing or the channel is idle, to estimate a
     /// restore and by the switch-on guard. Default Table 3: A 3, B 2, C 1 kW;
@@ -251,6 +273,7 @@ impl Default for EmsConfig {
             ecs_dwell_us: 10_000_000,
             ecs_raise_dwell_us: 20_000_000,
             priority: PriorityOrder::default(),
+            ips_min_fraction: 0.5,
             nominal_kw: [3.0, 2.0, 1.0, 20.0, 15.0, 15.0, 15.0],
             ecs_mode_cap_kw: [75.0, 63.75, 54.0, 46.5, 39.75],
             worst_case_load_kw: 158.0,
@@ -289,6 +312,8 @@ pub enum ConfigValidateError {
     PriorityEmpty,
     /// The priority order names this channel twice.
     PriorityDuplicate(SheddableChannel),
+    /// `ips_min_fraction` is not within `0.5..=1.0`.
+    IpsMinFractionOutOfRange,
     /// The nominal power of this channel is not a finite number >= 0.
     NominalPowerInvalid(SheddableChannel),
     /// An ECS mode cap is not finite, negative, or above the cap of a higher-power mode.
@@ -322,6 +347,9 @@ impl core::fmt::Display for ConfigValidateError {
             Self::PriorityEmpty => f.write_str("priority order is empty"),
             Self::PriorityDuplicate(ch) => {
                 write!(f, "priority order names {} twice", ch.channel().name())
+            }
+            Self::IpsMinFractionOutOfRange => {
+                f.write_str("ips_min_fraction must be within 0.5..=1.0")
             }
             Self::NominalPowerInvalid(ch) => {
                 write!(
@@ -413,6 +441,9 @@ impl EmsConfig {
                 return Err(E::PriorityDuplicate(ch));
             }
         }
+        if !(0.5..=1.0).contains(&self.ips_min_fraction) {
+            return Err(E::IpsMinFractionOutOfRange);
+        }
         for (ch, &kw) in SheddableChannel::ALL.iter().zip(self.nominal_kw.iter()) {
             if !finite_non_negative(kw) {
                 return Err(E::NominalPowerInvalid(*ch));
@@ -473,7 +504,12 @@ mod tests {
     fn each_check_rejects() {
         type E = ConfigValidateError;
         type Mutate = fn(&mut EmsConfig);
-        let cases: [(Mutate, E); 15] = [
+        let cases: [(Mutate, E); 17] = [
+            (|c| c.ips_min_fraction = 0.4, E::IpsMinFractionOutOfRange),
+            (
+                |c| c.ips_min_fraction = f32::NAN,
+                E::IpsMinFractionOutOfRange,
+            ),
             (|c| c.threshold_kw = f32::NAN, E::ThresholdNotPositive),
             (|c| c.threshold_kw = 0.0, E::ThresholdNotPositive),
             (|c| c.hysteresis_kw = 200.0, E::HysteresisOutOfRange),
@@ -507,6 +543,15 @@ mod tests {
             mutate(&mut c);
             assert_eq!(c.validate(), Err(expected));
         }
+    }
+
+    #[test]
+    fn strategy_names() {
+        for s in Strategy::ALL {
+            assert_eq!(Strategy::from_name(s.name()), Some(s));
+        }
+        assert_eq!(Strategy::from_name("paper"), Some(Strategy::PaperThreshold));
+        assert_eq!(Strategy::from_name("fast"), None);
     }
 
     #[test]

@@ -675,6 +675,18 @@ mod tests {
     }
 
     #[test]
+    fn a_configured_ips_floor_above_half_is_respected() {
+        let mut b = Bench::new(EmsConfig {
+            ips_min_fraction: 0.7,
+            ..EmsConfig::default()
+        });
+        let out = b.run(130.0, 2.0);
+        for s in S::ALL.into_iter().filter(|s| s.is_ips()) {
+            assert!((out.supply.get(s).get() - 0.7).abs() < 1e-6, "{s:?}");
+        }
+    }
+
+    #[test]
     fn every_action_is_logged() {
         let mut b = paper();
         b.run(120.0, 12.0);

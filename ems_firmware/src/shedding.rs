@@ -82,7 +82,8 @@ impl Shedder {
         ch: SheddableChannel,
         to: SupplyFraction,
     ) -> bool {
-        let to = if to < ch.floor() { ch.floor() } else { to };
+        let floor = floor_of(ctx.cfg, ch);
+        let to = if to < floor { floor } else { to };
         let from = self.supply.get(ch);
         if to == from || !self.dwell_ok(ctx, ch) {
             return false;
@@ -145,12 +146,12 @@ impl Shedder {
                 return;
             }
             let next = ctx.cfg.priority.iter().find(|&ch| {
-                self.supply.get(ch) > ch.floor()
+                self.supply.get(ch) > floor_of(ctx.cfg, ch)
                     && Self::can_shed(ctx, ch)
                     && self.dwell_ok(ctx, ch)
             });
             if let Some(ch) = next
-                && self.change(ctx, log, ch, ch.floor())
+                && self.change(ctx, log, ch, floor_of(ctx.cfg, ch))
             {
                 self.last_shed = Some(ctx.mono_us);
             }
@@ -172,7 +173,7 @@ impl Shedder {
     /// system may switch it on at any time: a step of up to its nominal power.
     fn idle(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> bool {
         let cmd = self.supply.get(ch);
-        if cmd <= ch.floor() || !ctx.health.of_card(ch.channel().card()).is_ok() {
+        if cmd <= floor_of(ctx.cfg, ch) || !ctx.health.of_card(ch.channel().card()).is_ok() {
             return false;
         }
         let m = ctx.inputs.load(ch.channel());
@@ -240,7 +241,7 @@ impl Shedder {
     /// its nominal power there): part of a system that is off.
     fn idle_at_floor(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> bool {
         let cmd = self.supply.get(ch);
-        if cmd > ch.floor() || !ctx.health.of_card(ch.channel().card()).is_ok() {
+        if cmd > floor_of(ctx.cfg, ch) || !ctx.health.of_card(ch.channel().card()).is_ok() {
             return false;
         }
         let m = ctx.inputs.load(ch.channel());
@@ -299,7 +300,7 @@ impl Shedder {
                 break;
             }
             let cmd = self.supply.get(ch).get();
-            let floor = ch.floor().get();
+            let floor = floor_of(cfg, ch).get();
             if cmd <= floor
                 || !Self::can_shed(ctx, ch)
                 || self.idle(ctx, ch)
@@ -336,9 +337,9 @@ impl Shedder {
             }
             if self.idle(ctx, ch) && self.dwell_ok(ctx, ch) {
                 let cmd = self.supply.get(ch).get();
-                let floor = ch.floor().get();
+                let floor = floor_of(cfg, ch).get();
                 let saved = nominal_kw(cfg, ch) * (cmd * cmd - floor * floor);
-                if self.change(ctx, log, ch, ch.floor()) {
+                if self.change(ctx, log, ch, floor_of(ctx.cfg, ch)) {
                     acted = true;
                     need -= saved;
                 }
@@ -355,7 +356,9 @@ impl Shedder {
             if ctx.power_kw + self.pending_switch_on_kw(ctx) <= limit {
                 break;
             }
-            if self.idle(ctx, ch) && self.dwell_ok(ctx, ch) && self.change(ctx, log, ch, ch.floor())
+            if self.idle(ctx, ch)
+                && self.dwell_ok(ctx, ch)
+                && self.change(ctx, log, ch, floor_of(ctx.cfg, ch))
             {
                 acted = true;
             }
@@ -417,6 +420,18 @@ impl Shedder {
         {
             self.last_restore = Some(ctx.mono_us);
         }
+    }
+}
+
+/// The lowest supply the EMS commands on `ch`: the channel's own floor (off,
+/// or 50 % for IPS), raised for IPS to the configured `ips_min_fraction`.
+fn floor_of(cfg: &EmsConfig, ch: SheddableChannel) -> SupplyFraction {
+    let own = ch.floor();
+    if ch.is_ips() {
+        let cfg_floor = SupplyFraction::saturating(cfg.ips_min_fraction);
+        if cfg_floor > own { cfg_floor } else { own }
+    } else {
+        own
     }
 }
 

@@ -108,8 +108,13 @@ fn nostd_staticlib_builds_links_without_std_and_runs() {
     let lib = build_probe();
     println!("probe archive: {}", lib.display());
     println!(
-        "EMS state size: size_of::<Ems>() = {} bytes",
-        core::mem::size_of::<Ems>()
+        "EMS state size: size_of::<Ems>() = {} bytes (of which EmsConfig {} bytes, event log {} x {} bytes); EmsInputs {} bytes, EmsOutputs {} bytes",
+        core::mem::size_of::<Ems>(),
+        core::mem::size_of::<EmsConfig>(),
+        ems_firmware::EVENT_LOG_CAPACITY,
+        core::mem::size_of::<ems_firmware::EmsEvent>(),
+        core::mem::size_of::<EmsInputs>(),
+        core::mem::size_of::<ems_firmware::EmsOutputs>(),
     );
 
     if tool_exists("nm") {

@@ -56,6 +56,12 @@ fn predictive_beats_the_paper_on_peak_and_switchings() {
         &per_channel_switchings(&paper_snaps),
     );
     print_row("Predictive", &pred, &per_channel_switchings(&pred_snaps));
+    // For the record: what the switch-on guard contributes.
+    let mut no_guard = EmsConfig::with_strategy(Strategy::Predictive);
+    no_guard.predictive.switch_on_guard = false;
+    let (ng_snaps, ng) = common::run(no_guard, end_s);
+    print_row("Pred., no guard", &ng, &per_channel_switchings(&ng_snaps));
+    assert_eq!(ng.critical_reductions, 0);
 
     assert_eq!(paper.critical_reductions, 0);
     assert_eq!(pred.critical_reductions, 0);

@@ -263,3 +263,27 @@ fn split_step_begin_then_end() {
     leader.shutdown().unwrap();
     assert_eq!(t.join().unwrap(), vec![0, 1, 2]);
 }
+
+#[test]
+fn a_reader_that_never_waits_does_not_disturb_the_publisher() {
+    // A passive observer (the bus recorder's clock tap) only polls; its listener is never
+    // drained. The publisher's wake-up must not fill up or fail.
+    let inst = instance("passive");
+    let tap = Rig::open(&inst, "tap").unwrap();
+    let ticks = tap.subscriber::<aea_shm::ClockTick>().unwrap();
+    let plant = Rig::open(&inst, "plant").unwrap();
+    let clock = plant.publisher::<aea_shm::ClockTick>().unwrap();
+    for k in 0..20_000u64 {
+        let t = aea_shm::ClockTick {
+            step: k,
+            sim_time_ns: k * 1_000_000,
+            step_ns: 1_000_000,
+            flags: 0,
+        };
+        assert_eq!(clock.publish(&t).unwrap(), 1);
+    }
+    // The buffer (4) kept the newest ticks.
+    let mut newest = None;
+    ticks.drain(|t| newest = Some(t.step)).unwrap();
+    assert_eq!(newest, Some(19_999));
+}

@@ -14,13 +14,15 @@
 //! - `analog one-way (spinning)`: the same with a receiver that polls `try_recv` in a loop: the
 //!   floor of the shared-memory path without the wake-up.
 //! - `lock-step step`: `LockstepLeader::step` with a follower that does nothing: tick out,
-//!   acknowledgement back (two wake-ups), back to back.
+//!   acknowledgement back (two wake-ups), back to back; then the same with both sides
+//!   polling 50 us before they sleep (`RigOptions::spin_before_block`).
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use aea_shm::{
-    AnalogSample, LockstepFollower, LockstepLeader, Rig, StepAck, Subscriber, Tick, node_ids,
+    AnalogSample, LockstepFollower, LockstepLeader, Rig, RigOptions, StepAck, Subscriber, Tick,
+    node_ids,
 };
 use hdrhistogram::Histogram;
 
@@ -131,8 +133,12 @@ fn reply(ack: &aea_shm::Publisher<StepAck>, s: &AnalogSample, received_ns: u64) 
     .unwrap();
 }
 
-fn follower(instance: &str) {
-    let rig = Rig::open(instance, "follower").unwrap();
+fn follower(instance: &str, spin: bool) {
+    let rig = if spin {
+        Rig::open_with(instance, "follower", spin_options()).unwrap()
+    } else {
+        Rig::open(instance, "follower").unwrap()
+    };
     let mut f = LockstepFollower::new(&rig, node_ids::EMS).unwrap();
     while let Tick::Step(_) = f.next_tick(LONG).unwrap() {
         f.ack(0).unwrap();
@@ -212,10 +218,21 @@ fn analog_bench(args: &Args, spin: bool) -> (Histogram<u64>, Histogram<u64>) {
     (one_way, round_trip)
 }
 
-fn lockstep_bench(args: &Args) -> Histogram<u64> {
-    let instance = format!("{}-ls", args.instance);
-    let rig = Rig::open(&instance, "plant").unwrap();
-    let mut peer = spawn_peer("follower", &instance);
+fn spin_options() -> RigOptions {
+    RigOptions {
+        spin_before_block: Duration::from_micros(50),
+        ..RigOptions::default()
+    }
+}
+
+fn lockstep_bench(args: &Args, spin: bool) -> Histogram<u64> {
+    let instance = format!("{}-ls{}", args.instance, if spin { "s" } else { "" });
+    let rig = if spin {
+        Rig::open_with(&instance, "plant", spin_options()).unwrap()
+    } else {
+        Rig::open(&instance, "plant").unwrap()
+    };
+    let mut peer = spawn_peer(if spin { "follower-spin" } else { "follower" }, &instance);
     let mut leader = LockstepLeader::new(&rig, &[node_ids::EMS], 1_000_000).unwrap();
     leader.wait_for_followers(LONG).unwrap();
     let mut h = Histogram::<u64>::new_with_bounds(1, 1_000_000_000, 3).unwrap();
@@ -247,7 +264,8 @@ fn main() {
     match args.peer.as_deref() {
         Some("echo") => return echo(&args.instance, false),
         Some("echo-spin") => return echo(&args.instance, true),
-        Some("follower") => return follower(&args.instance),
+        Some("follower") => return follower(&args.instance, false),
+        Some("follower-spin") => return follower(&args.instance, true),
         Some(other) => panic!("unknown peer {other}"),
         None => {}
     }
@@ -261,6 +279,8 @@ fn main() {
     let (one_way, rtt) = analog_bench(&args, true);
     report("analog one-way (spinning)", &one_way);
     report("analog round trip (spin rx)", &rtt);
-    let steps = lockstep_bench(&args);
+    let steps = lockstep_bench(&args, false);
     report("lock-step step (tick+ack)", &steps);
+    let steps = lockstep_bench(&args, true);
+    report("lock-step step, 50 us spin", &steps);
 }

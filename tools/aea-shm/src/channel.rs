@@ -288,6 +288,7 @@ pub struct Subscriber<T: Payload> {
     service: String,
     peer_prefix: String,
     liveness_interval: Duration,
+    spin: Duration,
     subscriber: iceoryx2::port::subscriber::Subscriber<Svc, T, ()>,
     listener: Listener<Svc>,
     pubsub: PubSubFactory<T>,
@@ -316,6 +317,7 @@ impl<T: Payload> Subscriber<T> {
             service,
             peer_prefix: rig.peer_prefix(),
             liveness_interval: rig.options().liveness_interval,
+            spin: rig.options().spin_before_block,
             subscriber,
             listener,
             pubsub,
@@ -406,6 +408,16 @@ impl<T: Payload> Subscriber<T> {
 
     /// [`Subscriber::recv_timeout`] with an absolute deadline.
     pub(crate) fn recv_until(&mut self, deadline: Instant) -> Result<Option<T>, ReceiveError> {
+        if !self.spin.is_zero() {
+            let spin_end = (Instant::now() + self.spin).min(deadline);
+            while Instant::now() < spin_end {
+                if let Some(v) = self.try_recv()? {
+                    self.last_activity = Instant::now();
+                    return Ok(Some(v));
+                }
+                core::hint::spin_loop();
+            }
+        }
         loop {
             if let Some(v) = self.try_recv()? {
                 self.last_activity = Instant::now();

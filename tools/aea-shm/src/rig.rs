@@ -45,6 +45,11 @@ pub struct RigOptions {
     /// Below this size of `/dev/shm`, [`Rig::open`] prints a warning on stderr.
     /// Default 64 MiB (Docker's default, which is where the trouble usually starts).
     pub warn_dev_shm_bytes: u64,
+    /// How long a blocking receive polls before it sleeps on the event. Zero (the default):
+    /// sleep at once. A few tens of microseconds let a lock-step pair that answers quickly
+    /// skip the wake-up (about 5-60 us on this machine), at the price of a busy core while
+    /// it polls: only worth it with a core to spare.
+    pub spin_before_block: Duration,
 }
 
 impl Default for RigOptions {
@@ -55,6 +60,7 @@ impl Default for RigOptions {
             backpressure_limit: Duration::from_secs(1),
             min_dev_shm_bytes: 16 << 20,
             warn_dev_shm_bytes: 64 << 20,
+            spin_before_block: Duration::ZERO,
         }
     }
 }

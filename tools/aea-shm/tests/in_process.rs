@@ -287,3 +287,19 @@ fn a_reader_that_never_waits_does_not_disturb_the_publisher() {
     ticks.drain(|t| newest = Some(t.step)).unwrap();
     assert_eq!(newest, Some(19_999));
 }
+
+#[test]
+fn spinning_receiver_gets_the_same_samples() {
+    let inst = instance("spin");
+    let options = aea_shm::RigOptions {
+        spin_before_block: Duration::from_micros(200),
+        ..aea_shm::RigOptions::default()
+    };
+    let ems = Rig::open_with(&inst, "ems", options).unwrap();
+    let mut sub = ems.analog_subscriber().unwrap();
+    let plant = Rig::open(&inst, "plant").unwrap();
+    let publisher = plant.analog_publisher().unwrap();
+    assert_eq!(sub.recv_timeout(Duration::from_millis(1)).unwrap(), None);
+    publisher.publish(&AnalogSample::zeroed(5, 5)).unwrap();
+    assert_eq!(sub.recv_timeout(LONG).unwrap().map(|s| s.step), Some(5));
+}

@@ -22,6 +22,14 @@ enum Command {
     Busload(cmd::busload::Args),
     /// The userspace CAN segment alone (a socketcand-protocol server).
     Hub(cmd::hub::Args),
+    /// A whole HIL run: hub, plant and EMS as processes, recorder, report.
+    Run(cmd::run::Args),
+    /// The plant emulator as a process of the rig (leads the lock-step clock).
+    Plant(cmd::plant::Args),
+    /// The EMS firmware on a host board, as a process of the rig.
+    Ems(cmd::ems::Args),
+    /// Plant and firmware in one process, no transports (`--ems on|off`, `--solver fixed|ode23`).
+    Simulate(cmd::simulate::Args),
 }
 
 fn main() {
@@ -35,6 +43,10 @@ fn main() {
     let result = match cli.command {
         Command::Busload(args) => cmd::busload::run(&args),
         Command::Hub(args) => cmd::hub::run(&args),
+        Command::Run(args) => cmd::run::run(&args),
+        Command::Plant(args) => cmd::plant::run(&args),
+        Command::Ems(args) => cmd::ems::run(&args),
+        Command::Simulate(args) => cmd::simulate::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

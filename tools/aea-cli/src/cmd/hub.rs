@@ -33,6 +33,16 @@ pub struct Args {
     /// Print statistics to stderr every this many seconds (0: only on SIGUSR1 and at exit).
     #[arg(long, default_value_t = 0.0)]
     pub stats_every: f64,
+    /// Record every frame, in bus order, to this candump `-l` log.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<std::path::PathBuf>,
+    /// Stamp recorded frames with the simulation time of this lock-step rig (iceoryx2
+    /// instance name) instead of wall time.
+    #[arg(long, value_name = "SHM", requires = "record")]
+    pub sim_clock: Option<String>,
+    /// At exit, write the final statistics as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<std::path::PathBuf>,
 }
 
 /// Runs the hub until SIGINT or SIGTERM.
@@ -60,6 +70,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         HubStartError::Config(m) => CliError::bad_input(format!("aea hub: {m}")),
         other => CliError::Failed(anyhow::anyhow!(other)),
     })?;
+    let recorder = match &args.record {
+        Some(path) => Some(
+            crate::cmd::record::Recorder::attach(&hub, path, args.sim_clock.as_deref())
+                .map_err(CliError::bad_input)?,
+        ),
+        None => None,
+    };
     {
         let mut out = std::io::stdout().lock();
         let _ = writeln!(
@@ -85,6 +102,24 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     }
     let stats = hub.shutdown();
     eprint!("aea hub: final stats\n{stats}");
+    let recorded = recorder.map(|r| r.finish());
+    if let Some(path) = &args.stats_json {
+        let json = crate::cmd::record::stats_json(&stats, recorded.as_ref());
+        std::fs::write(path, serde_json::to_vec_pretty(&json).unwrap_or_default())
+            .map_err(|e| CliError::Failed(anyhow::anyhow!("{}: {e}", path.display())))?;
+    }
+    if let Some(r) = recorded {
+        if let Some(e) = r.error {
+            return Err(CliError::Failed(anyhow::anyhow!("recorder: {e}")));
+        }
+        if r.frames != stats.frames {
+            return Err(CliError::Failed(anyhow::anyhow!(
+                "recorder wrote {} frames, the bus carried {}",
+                r.frames,
+                stats.frames
+            )));
+        }
+    }
     Ok(())
 }
 

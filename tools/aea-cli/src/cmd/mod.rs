@@ -1,4 +1,10 @@
 //! One module per subcommand.
 
 pub mod busload;
+pub mod ems;
 pub mod hub;
+pub mod node;
+pub mod plant;
+pub mod record;
+pub mod run;
+pub mod simulate;

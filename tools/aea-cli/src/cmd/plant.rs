@@ -1,0 +1,223 @@
+//! `aea plant`: the plant emulator as a process of the rig, on the CAN and iceoryx2
+//! transports. It leads the lock-step clock; in real time it paces its 1 ms frames on
+//! absolute deadlines.
+//!
+//! Per frame `k`: publish the analog sample of `k`; on a sync frame (every
+//! [`aea_rig::SYNC_FRAMES`]) publish the clock tick (lock-step), send the frames due
+//! at `k`, wait for the EMS's acknowledgement and its frames due at `k`; apply the
+//! commands in force; publish telemetry every trace period; step the plant. This is the
+//! same order as the in-process rig of `aea simulate --ems on`, so both give the same
+//! trace.
+
+use crate::cmd::node::{
+    Mode, TransportArgs, load_scenario, open_can, ready, receive_expected, send_all, sleep_until,
+};
+use crate::error::CliError;
+use aea_rig::inproc::PlantNode;
+use aea_rig::plant_io::PlantContext;
+use aea_rig::summary::FrameStats;
+use aea_rig::trace;
+use aea_shm::{AnalogSample, LockstepLeader, Rig, TelemetryRecord, node_ids};
+use plant_emulator::engine::{FRAME_S, Plant};
+use plant_emulator::ports::Commands;
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// How the plant reaches the test start.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitArg {
+    /// The paper's enabling sequence (Table 2), from t = 0.
+    Settle,
+    /// Numerical trim straight to the equilibrium at the test start.
+    Trim,
+}
+
+/// Arguments of `aea plant`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Args {
+    /// The scenario file.
+    #[arg(default_value = "scenarios/paper.toml")]
+    pub scenario: PathBuf,
+    #[command(flatten)]
+    pub transport: TransportArgs,
+    /// How the plant reaches the test start.
+    #[arg(long, value_enum, default_value_t = InitArg::Settle)]
+    pub init: InitArg,
+    /// End the test phase at this absolute time, s.
+    #[arg(long, value_name = "SECONDS")]
+    pub until: Option<f64>,
+    /// Directory for `plant.json` (the plant side's figures and counters).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// How long to wait for a silent peer before giving up, s.
+    #[arg(long, default_value_t = 20.0)]
+    pub peer_timeout: f64,
+}
+
+fn failed(what: &str) -> impl Fn(aea_shm::OpenError) -> CliError + '_ {
+    move |e| CliError::Failed(anyhow::anyhow!("{what}: {e}"))
+}
+
+fn lockstep_err(e: aea_shm::LockstepError) -> CliError {
+    CliError::Failed(anyhow::anyhow!("lock-step: {e}"))
+}
+
+/// The analog sample of frame `k`.
+pub fn analog_sample(k: u64, m: &plant_emulator::ports::Measurements) -> AnalogSample {
+    let mut s = AnalogSample::zeroed(k, k * 1_000_000);
+    s.gen_current_a = m.gen_current_a as f32;
+    s.gen_voltage_v = m.gen_voltage_v as f32;
+    s.bus_voltage_v = m.gen_voltage_v as f32;
+    s.bus_current_a = m.channels.iter().map(|c| c.current_a).sum::<f64>() as f32;
+    for (dst, c) in s.load_current_a.iter_mut().zip(m.channels.iter()) {
+        *dst = c.current_a as f32;
+    }
+    s.valid = AnalogSample::VALID_GEN | AnalogSample::VALID_BUS | AnalogSample::VALID_LOADS;
+    s
+}
+
+/// Runs the subcommand.
+pub fn run(args: &Args) -> Result<(), CliError> {
+    let scen = load_scenario(&args.scenario)?;
+    if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
+        return Err(CliError::bad_input(
+            "--peer-timeout: expected a time in s above 0",
+        ));
+    }
+    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
+    let mut plant = Plant::new(&scen);
+    let test_start_s = plant.test_start_s();
+    let end_s = args
+        .until
+        .unwrap_or(scen.timing.end_s)
+        .min(scen.timing.end_s);
+    if let Some(u) = args.until
+        && !(u.is_finite() && u > test_start_s)
+    {
+        return Err(CliError::bad_input(format!(
+            "--until {u}: expected an absolute time after the test start ({test_start_s} s)"
+        )));
+    }
+    if args.init == InitArg::Trim {
+        plant
+            .trim()
+            .map_err(|e| CliError::Failed(anyhow::anyhow!("trim: {e:?}")))?;
+    }
+
+    let mut bus = open_can(&args.transport.can)?;
+    let rig = Rig::open(&args.transport.shm, "plant").map_err(failed("iceoryx2"))?;
+    let analog = rig.analog_publisher().map_err(failed("analog channel"))?;
+    let telemetry = rig.telemetry_publisher().map_err(failed("telemetry"))?;
+    let lockstep = args.transport.mode == Mode::Lockstep;
+    let mut leader = if lockstep {
+        Some(
+            LockstepLeader::new(&rig, &[node_ids::EMS], 1_000_000)
+                .map_err(failed("lock-step clock"))?,
+        )
+    } else {
+        None
+    };
+    let ctx = PlantContext {
+        engine_failed: scen.epgs.engine_failed,
+        test_start_s,
+    };
+    let mut node = PlantNode::new(ctx);
+    let mut stats = FrameStats::new(test_start_s, scen.ems.threshold_kw);
+    let trace_every = ((scen.timing.trace_period_s / FRAME_S).round() as u64).max(1);
+    let end_frame = (end_s / FRAME_S).round() as u64;
+    ready(
+        "plant",
+        &format!(
+            "scenario {} frames {}..{end_frame}",
+            scen.name,
+            plant.frame()
+        ),
+    );
+    if let Some(l) = leader.as_mut() {
+        l.wait_for_followers(peer_timeout).map_err(lockstep_err)?;
+    }
+
+    let mut out = Vec::with_capacity(64);
+    let mut frames_sent = 0u64;
+    let mut ems_frames_missing = 0u64;
+    let mut records = 0u64;
+    let wall = Instant::now();
+    let first_frame = plant.frame();
+    while plant.frame() < end_frame {
+        let k = plant.frame();
+        let m = *plant.measurements();
+        if !lockstep {
+            sleep_until(wall + Duration::from_millis(k - first_frame));
+        }
+        analog
+            .publish(&analog_sample(k, &m))
+            .map_err(|e| CliError::Failed(anyhow::anyhow!("analog: {e}")))?;
+        if k % aea_rig::SYNC_FRAMES == 0 {
+            out.clear();
+            node.publish(k, &m, &mut out);
+            frames_sent += out.len() as u64;
+            if let Some(l) = leader.as_mut() {
+                l.begin_step(k * 1_000_000, peer_timeout)
+                    .map_err(lockstep_err)?;
+                send_all(bus.as_mut(), &out)?;
+                l.end_step(peer_timeout).map_err(lockstep_err)?;
+                let expected = aea_rig::ems_ids_due(k);
+                let missing =
+                    receive_expected(bus.as_mut(), &expected, Duration::from_millis(200), |f| {
+                        node.receive(k, f)
+                    })?;
+                ems_frames_missing += missing.len() as u64;
+            } else {
+                send_all(bus.as_mut(), &out)?;
+            }
+        }
+        if !lockstep {
+            crate::cmd::node::drain(bus.as_mut(), |f| node.receive(k, f))?;
+        }
+        let cmd: Commands = node.commands(k);
+        stats.add(&m, &cmd);
+        if k % trace_every == 0 {
+            let row = trace::row(&m, &cmd);
+            let rec = TelemetryRecord::from_values(k, k * 1_000_000, &row).map_err(|_| {
+                CliError::Failed(anyhow::anyhow!("telemetry record too small for the trace"))
+            })?;
+            telemetry
+                .publish(&rec)
+                .map_err(|e| CliError::Failed(anyhow::anyhow!("telemetry: {e}")))?;
+            records += 1;
+        }
+        plant.step_frame(&cmd);
+    }
+    if let Some(l) = leader.as_mut() {
+        l.shutdown().map_err(lockstep_err)?;
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let sim_s = (end_frame - first_frame) as f64 * FRAME_S;
+    let rx = node.rx_stats();
+    let report = json!({
+        "scenario": scen.name,
+        "mode": args.transport.mode.name(),
+        "sim_s": sim_s,
+        "wall_s": wall_s,
+        "realtime_factor": sim_s / wall_s.max(1e-9),
+        "frames_sent": frames_sent,
+        "telemetry_records": records,
+        "ems_frames_missing": ems_frames_missing,
+        "commands_accepted": rx.accepted,
+        "commands_rejected": rx.rejected,
+        "watchdog_trips": rx.watchdog_trips,
+        "stats": aea_rig::summary::stats_json(&stats),
+    });
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir)
+            .and_then(|_| {
+                std::fs::write(
+                    dir.join("plant.json"),
+                    serde_json::to_vec_pretty(&report).unwrap_or_default(),
+                )
+            })
+            .map_err(|e| CliError::Failed(anyhow::anyhow!("{}: {e}", dir.display())))?;
+    }
+    Ok(())
+}

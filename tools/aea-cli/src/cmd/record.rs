@@ -1,0 +1,137 @@
+//! The bus recorder of `aea hub --record FILE`: every frame, in bus order, as a candump
+//! `-l` line. Stamped with wall time (the hub's bus time), or with simulation time when
+//! `--sim-clock SHM` names a lock-step rig: the tap then reads the newest clock tick
+//! before each frame. That stamp is exact because the plant sends its frames of step `k`
+//! after publishing tick `k`, and publishes tick `k+1` only after the EMS's frames of
+//! step `k` went through the hub.
+
+use aea_can::hub::{BusFrame, Hub};
+use aea_shm::{ClockTick, Rig, Subscriber};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::UNIX_EPOCH;
+
+/// What the recorder wrote.
+#[derive(Debug, Clone, Default)]
+pub struct RecorderReport {
+    /// Lines written.
+    pub frames: u64,
+    /// The first write error, if any.
+    pub error: Option<String>,
+}
+
+/// A recorder attached to a hub.
+pub struct Recorder {
+    out: Arc<Mutex<(BufWriter<File>, Option<std::io::Error>)>>,
+    frames: Arc<AtomicU64>,
+}
+
+struct SimClock {
+    _rig: Rig,
+    ticks: Subscriber<ClockTick>,
+    now_ns: u64,
+}
+
+impl Recorder {
+    /// Creates `path` and taps every frame of `hub` into it.
+    pub fn attach(hub: &Hub, path: &Path, sim_clock: Option<&str>) -> Result<Self, String> {
+        let file =
+            File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+        let mut clock = match sim_clock {
+            Some(name) => {
+                let rig =
+                    Rig::open(name, "recorder").map_err(|e| format!("--sim-clock {name}: {e}"))?;
+                let ticks = rig
+                    .subscriber::<ClockTick>()
+                    .map_err(|e| format!("--sim-clock {name}: {e}"))?;
+                Some(SimClock {
+                    _rig: rig,
+                    ticks,
+                    now_ns: 0,
+                })
+            }
+            None => None,
+        };
+        let out = Arc::new(Mutex::new((
+            BufWriter::with_capacity(1 << 16, file),
+            None::<std::io::Error>,
+        )));
+        let frames = Arc::new(AtomicU64::new(0));
+        let (o, n) = (out.clone(), frames.clone());
+        let channel = hub.channel().to_string();
+        hub.add_tap(move |bf: &BusFrame| {
+            let (secs, micros) = match clock.as_mut() {
+                Some(c) => {
+                    while let Ok(Some(t)) = c.ticks.try_recv() {
+                        if !t.is_shutdown() {
+                            c.now_ns = t.sim_time_ns;
+                        }
+                    }
+                    (c.now_ns / 1_000_000_000, (c.now_ns % 1_000_000_000) / 1000)
+                }
+                None => {
+                    let d = bf.timestamp.duration_since(UNIX_EPOCH).unwrap_or_default();
+                    (d.as_secs(), u64::from(d.subsec_micros()))
+                }
+            };
+            if let Ok(mut g) = o.lock() {
+                let (w, err) = &mut *g;
+                if err.is_none() {
+                    match writeln!(w, "({secs}.{micros:06}) {channel} {}", bf.frame) {
+                        Ok(()) => {
+                            n.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Err(e) => *err = Some(e),
+                    }
+                }
+            }
+        });
+        Ok(Self { out, frames })
+    }
+
+    /// Flushes the file and reports what was written.
+    pub fn finish(self) -> RecorderReport {
+        let mut report = RecorderReport {
+            frames: self.frames.load(Ordering::Relaxed),
+            error: None,
+        };
+        match self.out.lock() {
+            Ok(mut g) => {
+                let (w, err) = &mut *g;
+                if let Some(e) = err.take() {
+                    report.error = Some(e.to_string());
+                } else if let Err(e) = w.flush() {
+                    report.error = Some(e.to_string());
+                }
+            }
+            Err(_) => report.error = Some("recorder lock poisoned".into()),
+        }
+        report
+    }
+}
+
+/// The hub's final statistics (and the recorder's count) as JSON for the run report.
+pub fn stats_json(s: &aea_can::hub::HubStats, rec: Option<&RecorderReport>) -> serde_json::Value {
+    let p = |x: &aea_can::hub::Percentiles| serde_json::json!({"p50": x.p50_us, "p99": x.p99_us, "max": x.max_us});
+    serde_json::json!({
+        "uptime_s": s.uptime.as_secs_f64(),
+        "bitrate": s.bitrate,
+        "frames": s.frames,
+        "data_bytes": s.data_bytes,
+        "wire_bits": s.wire_bits,
+        "bus_load_pct": s.bus_load_pct,
+        "queue_delay_us": p(&s.queue_delay),
+        "hub_latency_us": p(&s.hub_latency),
+        "max_pending": s.max_pending,
+        "tap_drops": s.tap_drops,
+        "client_drops": s.total_drops(),
+        "recorded_frames": rec.map(|r| r.frames),
+        "clients": s.clients.iter().map(|c| serde_json::json!({
+            "id": c.id, "peer": c.peer, "mode": c.mode, "frames_from": c.frames_from,
+            "frames_to": c.frames_to, "drops": c.drops, "errors": c.errors, "cut_off": c.cut_off,
+        })).collect::<Vec<_>>(),
+    })
+}

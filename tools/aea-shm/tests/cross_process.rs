@@ -90,12 +90,11 @@ fn expect_line(rx: &Receiver<String>, want: &str) {
 }
 
 fn sigkill(pid: u32) {
-    let ok = Command::new("kill")
-        .args(["-9", &pid.to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill -9 {pid}");
+    let pid = libc::pid_t::try_from(pid).unwrap();
+    // SAFETY: kill(2) takes plain integers; `pid` is our own child, not yet reaped (its
+    // `Child` is still held), so the pid cannot have been reused.
+    let rc = unsafe { libc::kill(pid, libc::SIGKILL) };
+    assert_eq!(rc, 0, "kill -9 {pid}");
 }
 
 /// Kills `pid` once the peer says `when`; returns the moment of the kill.

@@ -407,3 +407,37 @@ def echo_exchange(can_echo_bin, url: str, open_bus, reply_timeout: float = RECV_
 def test_python_can_exchanges_with_our_socketcand_backend(start_hub, can_echo_bin):
     hub = start_hub()
     echo_exchange(can_echo_bin, hub.url, hub.bus)
+
+
+def test_handshake_survives_a_busy_bus(start_hub):
+    """python-can reads each handshake reply with one recv(256) and compares it
+    exactly: frames must not ride along with the `< ok >` of rawmode."""
+    hub = start_hub()
+    blaster = RawClient(hub)
+    stop = threading.Event()
+
+    def blast():
+        while not stop.is_set():
+            blaster.send("< send 123 8 1 2 3 4 5 6 7 8 >" * 50)
+
+    t = threading.Thread(target=blast)
+    t.start()
+    try:
+        for _ in range(10):
+            bus = hub.bus()  # raises CanError if "< ok >" came with a frame glued to it
+            assert bus.recv(RECV_TIMEOUT_S) is not None
+            bus.shutdown()
+    finally:
+        stop.set()
+        t.join()
+
+
+def test_bad_arguments_exit_2_with_one_line(aea_bin):
+    import subprocess
+
+    for args in (["--bitrate", "0"], ["--client-queue", "0"], ["--listen", "not-an-address"]):
+        r = subprocess.run([str(aea_bin), "hub", *args], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 2, (args, r)
+        assert r.stdout == ""
+        if args[0] != "--listen":  # (clap's own usage errors carry a hint line)
+            assert len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -462,6 +462,9 @@ impl Reader {
                 Ok(frame) => self.send(frame),
                 Err(e) => self.error(&format!("syntax error in send command: {e}")),
             },
+            "fdsend" | "fdframe" => self.error(&format!(
+                "'{cmd}' is not supported by aea hub (classic CAN 2.0 only)"
+            )),
             "controlmode" | "isotpmode" => self.error(&format!(
                 "'{cmd}' is not supported by aea hub (raw and bcm mode only)"
             )),

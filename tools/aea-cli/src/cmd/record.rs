@@ -35,6 +35,38 @@ struct SimClock {
     now_ns: u64,
 }
 
+impl SimClock {
+    fn open(name: &str) -> Result<Self, String> {
+        let rig = Rig::open(name, "recorder").map_err(|e| format!("--sim-clock {name}: {e}"))?;
+        let ticks = rig
+            .subscriber::<ClockTick>()
+            .map_err(|e| format!("--sim-clock {name}: {e}"))?;
+        Ok(SimClock {
+            _rig: rig,
+            ticks,
+            now_ns: 0,
+        })
+    }
+
+    /// The simulation time of the newest tick, as (seconds, microseconds).
+    fn now(&mut self) -> (u64, u64) {
+        while let Ok(Some(t)) = self.ticks.try_recv() {
+            if !t.is_shutdown() {
+                self.now_ns = t.sim_time_ns;
+            }
+        }
+        (
+            self.now_ns / 1_000_000_000,
+            (self.now_ns % 1_000_000_000) / 1000,
+        )
+    }
+}
+
+fn wall_stamp(t: std::time::SystemTime) -> (u64, u64) {
+    let d = t.duration_since(UNIX_EPOCH).unwrap_or_default();
+    (d.as_secs(), u64::from(d.subsec_micros()))
+}
+
 impl Recorder {
     /// Creates `path` and taps every frame of `hub` into it.
     pub fn attach(hub: &Hub, path: &Path, sim_clock: Option<&str>) -> Result<Self, String> {
@@ -64,18 +96,8 @@ impl Recorder {
         let channel = hub.channel().to_string();
         hub.add_tap(move |bf: &BusFrame| {
             let (secs, micros) = match clock.as_mut() {
-                Some(c) => {
-                    while let Ok(Some(t)) = c.ticks.try_recv() {
-                        if !t.is_shutdown() {
-                            c.now_ns = t.sim_time_ns;
-                        }
-                    }
-                    (c.now_ns / 1_000_000_000, (c.now_ns % 1_000_000_000) / 1000)
-                }
-                None => {
-                    let d = bf.timestamp.duration_since(UNIX_EPOCH).unwrap_or_default();
-                    (d.as_secs(), u64::from(d.subsec_micros()))
-                }
+                Some(c) => c.now(),
+                None => wall_stamp(bf.timestamp),
             };
             if let Ok(mut g) = o.lock() {
                 let (w, err) = &mut *g;
@@ -134,4 +156,76 @@ pub fn stats_json(s: &aea_can::hub::HubStats, rec: Option<&RecorderReport>) -> s
             "frames_to": c.frames_to, "drops": c.drops, "errors": c.errors, "cut_off": c.cut_off,
         })).collect::<Vec<_>>(),
     })
+}
+
+/// A recorder that is a client of an external bus (`aea run --can URL`): it logs every
+/// frame it receives. On a bus it does not sit in, a lock-step sim-time stamp can lag by
+/// one sync period for the EMS's frames (they may reach it after the next tick).
+pub struct ClientRecorder {
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    thread: std::thread::JoinHandle<RecorderReport>,
+}
+
+impl ClientRecorder {
+    /// Connects to `url` and records into `path` until [`ClientRecorder::finish`].
+    pub fn start(
+        url: &str,
+        path: &Path,
+        sim_clock: Option<&str>,
+        channel: &str,
+    ) -> Result<Self, String> {
+        let mut bus = aea_can::open(url).map_err(|e| format!("--can {url}: {e}"))?;
+        let file =
+            File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+        let mut clock = sim_clock.map(SimClock::open).transpose()?;
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        let channel = channel.to_string();
+        let thread = std::thread::spawn(move || {
+            let mut w = BufWriter::with_capacity(1 << 16, file);
+            let mut report = RecorderReport::default();
+            let mut quiet = 0u32;
+            loop {
+                match bus.recv_timeout(std::time::Duration::from_millis(20)) {
+                    Ok(Some(rx)) => {
+                        quiet = 0;
+                        let (secs, micros) = match clock.as_mut() {
+                            Some(c) => c.now(),
+                            None => wall_stamp(rx.timestamp),
+                        };
+                        if let Err(e) = writeln!(w, "({secs}.{micros:06}) {channel} {}", rx.frame) {
+                            report.error.get_or_insert(e.to_string());
+                        } else {
+                            report.frames += 1;
+                        }
+                    }
+                    Ok(None) => {
+                        // Stop once asked and the bus has been quiet for 100 ms.
+                        quiet += 1;
+                        if flag.load(Ordering::SeqCst) && quiet >= 5 {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        report.error.get_or_insert(e.to_string());
+                        break;
+                    }
+                }
+            }
+            if let Err(e) = w.flush() {
+                report.error.get_or_insert(e.to_string());
+            }
+            report
+        });
+        Ok(Self { stop, thread })
+    }
+
+    /// Stops after the bus went quiet and reports what was written.
+    pub fn finish(self) -> RecorderReport {
+        self.stop.store(true, Ordering::SeqCst);
+        self.thread.join().unwrap_or_else(|_| RecorderReport {
+            frames: 0,
+            error: Some("recorder thread panicked".into()),
+        })
+    }
 }

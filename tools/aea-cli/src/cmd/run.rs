@@ -252,11 +252,25 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             format!("socketcand://{addr}/vcan0")
         }
     };
-    if args.can.is_some() {
-        return Err(CliError::bad_input(
-            "--can: recording an external bus needs a client recorder, which this build does not have yet; run without --can to use the embedded hub",
-        ));
-    }
+    // On an external bus, can.log comes from a client of that bus.
+    let client_recorder = match &args.can {
+        Some(url) => {
+            let channel = match url.parse::<aea_can::BackendUrl>() {
+                Ok(aea_can::BackendUrl::SocketCan { iface }) => iface,
+                _ => url.rsplit('/').next().unwrap_or("can0").to_string(),
+            };
+            Some(
+                crate::cmd::record::ClientRecorder::start(
+                    url,
+                    &out.join("can.log"),
+                    lockstep.then_some(shm.as_str()),
+                    &channel,
+                )
+                .map_err(CliError::bad_input)?,
+            )
+        }
+        None => None,
+    };
 
     // 2. The telemetry recorder subscribes before the plant publishes anything.
     let rig = Rig::open(&shm, "recorder").map_err(|e| failed(format!("iceoryx2: {e}")))?;
@@ -360,8 +374,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         if let Ok(Some(s)) = plant.child.try_wait() {
             break Some(s);
         }
+        // A child that ends on its own with success is done (the EMS ends on the plant's
+        // shutdown tick in lock-step); any other end is a failure of the run.
         for p in &mut procs {
-            if let Ok(Some(s)) = p.child.try_wait() {
+            if let Ok(Some(s)) = p.child.try_wait()
+                && !s.success()
+            {
                 failure = Some(format!("aea {} died during the run ({s})", p.name));
             }
         }
@@ -400,6 +418,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         .join()
         .map_err(|_| failed("recorder thread panicked"))?
         .map_err(failed)?;
+    let client_report = client_recorder.map(|r| r.finish());
     let _ = aea_shm::remove_stale_resources(&format!("{}/{shm}/", aea_shm::NAME_PREFIX));
     if let Some(f) = failure {
         return Err(failed(format!("{f}; logs in {}", out.display())));
@@ -430,10 +449,14 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let rows = std::mem::take(&mut *rows.lock().map_err(|_| failed("trace lock poisoned"))?);
     write_trace(&out.join("trace.csv"), &rows)?;
     let plant_json = read_json(&out.join("plant.json"))?;
-    let hub_json = if args.can.is_none() {
-        Some(read_json(&out.join("hub.json"))?)
-    } else {
-        None
+    let hub_json = match &client_report {
+        None => Some(read_json(&out.join("hub.json"))?),
+        Some(r) => {
+            if let Some(e) = &r.error {
+                return Err(failed(format!("can.log recorder: {e}")));
+            }
+            Some(json!({"recorded_frames": r.frames, "frames": null, "client_drops": null}))
+        }
     };
     let (base_stats, base_rows) = baseline(&scen, args.init, args.until)?;
     let summary = summarise(

@@ -35,14 +35,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Ok(run_scenario(&s, &mut NoEms, &o, None)?)
     };
     println!(
-        "{:<28} {:>10} {:>12} {:>12} {:>10}",
-        "case", "sim s", "wall s", "RT factor", "mean kW"
+        "{:<28} {:>8} {:>9} {:>10} {:>9} {:>10} {:>10}",
+        "case", "sim s", "wall s", "RT wall", "cpu s", "RT cpu", "mean kW"
     );
     let show = |name: &str, r: &plant_emulator::run::RunResult| {
         let s = &r.summary;
         println!(
-            "{:<28} {:>10.1} {:>12.4} {:>12.0} {:>10.3}",
-            name, s.simulated_s, s.wall_s, s.realtime_factor, s.mean_power_kw
+            "{:<28} {:>8.1} {:>9.4} {:>10.0} {:>9.4} {:>10.0} {:>10.3}",
+            name,
+            s.simulated_s,
+            s.wall_s,
+            s.realtime_factor,
+            s.cpu_s.unwrap_or(f64::NAN),
+            s.realtime_factor_cpu.unwrap_or(f64::NAN),
+            s.mean_power_kw
         );
     };
     let l1 = run(Levels::all(Level::Level1), Solver::Fixed, until)?;
@@ -74,11 +80,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * max_rel,
         100.0 * mean_rel
     );
+    let rt = |r: &plant_emulator::run::RunResult| {
+        r.summary
+            .realtime_factor_cpu
+            .unwrap_or(r.summary.realtime_factor)
+    };
     println!(
-        "speed: fixed {:.0}x, ode23 {:.0}x real time: fixed is {:.1} times faster",
-        l2s.summary.realtime_factor,
-        ode.summary.realtime_factor,
-        l2s.summary.realtime_factor / ode.summary.realtime_factor
+        "speed (CPU time): fixed {:.0}x, ode23 {:.0}x real time: fixed is {:.1} times faster",
+        rt(&l2s),
+        rt(&ode),
+        rt(&l2s) / rt(&ode)
     );
     Ok(())
 }

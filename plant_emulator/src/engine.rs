@@ -5,10 +5,10 @@
 //! | model | Level 1 | Level 2 |
 //! |---|---|---|
 //! | EPGS + DC link | algebraic, each frame | 10 Heun sub-steps of 100 us, SSPC soft ramp and instant trip checked per sub-step |
-//! | FCS, LGS actuators | Heun, every 10 frames (10 ms) | Heun, every frame (1 ms), electrical part quasi-static |
+//! | FCS, LGS actuators | Heun, every 20 frames (20 ms) | Heun, every frame (1 ms), electrical part quasi-static |
 //! | other loads | algebraic | exact first-order lag, every frame |
-//! | IPS | sequencer every 10 frames | + mat temperatures, Heun every 10 frames |
-//! | ECS | Heun every 10 frames | Heun every 10 frames |
+//! | IPS | sequencer every 20 frames | + mat temperatures, Heun every 20 frames |
+//! | ECS | Heun every 20 frames | Heun every 20 frames |
 //! | cabin + controller | Heun every 100 frames | exact ZOH network + Heun every 100 frames |
 //!
 //! With [`Solver::Ode23`] the same derivative functions are integrated together by one
@@ -45,8 +45,8 @@ use crate::scenario::{AircraftConfig, EnableTimes, Level, Levels, Scenario};
 pub const FRAME_S: f64 = 1e-3;
 /// EPGS Level 2 sub-steps per frame (100 us).
 pub const EPGS_SUBSTEPS: u32 = 10;
-/// Frames per step of the 10 ms models.
-pub const MID_FRAMES: u64 = 10;
+/// Frames per step of the mid-rate models (20 ms: 50 Hz for dynamics below 1-2 Hz).
+pub const MID_FRAMES: u64 = 20;
 /// Frames per step of the 100 ms models.
 pub const SLOW_FRAMES: u64 = 100;
 
@@ -105,6 +105,7 @@ impl Enabled {
 /// Environment of the frame, from the mission.
 #[derive(Debug, Clone, Copy, Default)]
 struct Env {
+    alt_m: f64,
     q_pa: f64,
     p_amb_pa: f64,
     oat_k: f64,
@@ -116,8 +117,11 @@ struct Env {
 }
 
 impl Env {
-    fn from(mp: &MissionPoint) -> Self {
-        let p = isa_pressure_pa(mp.altitude_m);
+    fn from(mp: &MissionPoint, prev: Option<&Env>) -> Self {
+        let p = match prev {
+            Some(e) if e.alt_m == mp.altitude_m => e.p_amb_pa,
+            _ => isa_pressure_pa(mp.altitude_m),
+        };
         let rho = p / (cabin::R_AIR * mp.oat_k);
         let a = mp.aileron_deg * DEG;
         let e = mp.elevator_deg * DEG;
@@ -125,6 +129,7 @@ impl Env {
         let sl = mp.spoiler_left_deg * DEG;
         let sr = mp.spoiler_right_deg * DEG;
         Env {
+            alt_m: mp.altitude_m,
             q_pa: 0.5 * rho * mp.tas_mps * mp.tas_mps,
             p_amb_pa: p,
             oat_k: mp.oat_k,
@@ -260,6 +265,10 @@ pub struct Plant {
     ode: Ode23,
     ledger: EnergyLedger,
     cabin_enabled_once: bool,
+    frames_since_protect: u64,
+    meas_version: u64,
+    last_load_w: f64,
+    last_cmd: Commands,
 }
 
 fn sspc_ratings(v_ref: f64) -> [f64; N_CHANNELS] {
@@ -305,7 +314,7 @@ impl Plant {
             frame: 0,
             t_s: 0.0,
             mp,
-            env: Env::from(&mp),
+            env: Env::from(&mp, None),
             en: Enabled::default(),
             epgs: Epgs::new(l.epgs, &scen.epgs),
             sspc: ratings.map(|r| Sspc::new(r, soft)),
@@ -327,6 +336,10 @@ impl Plant {
             ode: Ode23::new(lay.n),
             ledger: EnergyLedger::default(),
             cabin_enabled_once: false,
+            frames_since_protect: 1,
+            meas_version: 0,
+            last_load_w: 0.0,
+            last_cmd: Commands::default(),
         };
         p.init_states();
         p.en = Enabled::at(&p.enable, 0.0);
@@ -606,9 +619,26 @@ impl Plant {
             || self.levels.lgs == Level::Level2
             || self.levels.epgs == Level::Level2;
         let sample_env = self.solver == Solver::Ode23 || l2_fast || mid;
+        // Fast path (no model due this frame at Level 1): nothing changes but time, unless the
+        // commands or the enabled set do.
+        if !sample_env
+            && !slow
+            && self.levels.other == Level::Level1
+            && *cmd == self.last_cmd
+            && Enabled::at(&self.enable, t0) == self.en
+        {
+            self.frames_since_protect += 1;
+            self.account_energy();
+            self.frame += 1;
+            self.t_s = self.frame as f64 * FRAME_S;
+            self.meas.t_s = self.t_s;
+            self.meas.frame = self.frame;
+            return;
+        }
+        self.last_cmd = *cmd;
         if sample_env {
             self.mp = self.mission.sample(t0, &mut self.cursor);
-            self.env = Env::from(&self.mp);
+            self.env = Env::from(&self.mp, Some(&self.env));
         }
         self.en = Enabled::at(&self.enable, t0);
         self.discrete(cmd, mid);
@@ -663,7 +693,11 @@ impl Plant {
         }
         // gear locks: unlock on a new lever position, lock within 0.5 deg of the commanded end
         let lay = self.lay;
+        let gear_due = mid || self.levels.lgs == Level::Level2 || self.solver == Solver::Ode23;
         for k in 0..N_LGS {
+            if !gear_due {
+                break;
+            }
             let o = lay.lgs + k * lay.nl;
             let d = self.x[o];
             let at_end = (d - self.env.lgs_cmd).abs() < 0.5 * DEG;
@@ -790,13 +824,17 @@ impl Plant {
                     }
                     self.sig = self.eval(&self.x, &en);
                 }
-                self.protect_frame();
+                if dirty || any_ramp {
+                    self.protect_frame(self.frames_since_protect as f64 * FRAME_S);
+                    self.frames_since_protect = 0;
+                }
             }
         }
-        self.account_energy();
+        self.frames_since_protect += 1;
         if dirty || any_ramp || self.levels.epgs == Level::Level2 {
             self.update_measurements();
         }
+        self.account_energy();
     }
 
     /// Heun (RK2) on `x[a..b]` with the other states and the signals held.
@@ -824,15 +862,42 @@ impl Plant {
         let g_unit = self.sig.g_unit;
         let p_const = self.sig.p_const;
         let mut changed = false;
+        let ramping = self
+            .sspc
+            .iter()
+            .any(|s| s.frac != if s.trip.is_some() { 0.0 } else { s.cmd });
+        // per-channel ZIP coefficients at the actual fractions: i_k = a_k v + b_k / v
+        let mut a = [0.0; N_CHANNELS];
+        let mut b = [0.0; N_CHANNELS];
+        let mut thr = [0.0; N_CHANNELS];
+        let coeffs =
+            |sspc: &[Sspc; N_CHANNELS], a: &mut [f64; N_CHANNELS], b: &mut [f64; N_CHANNELS]| {
+                let (mut g, mut p) = (0.0, 0.0);
+                for k in 0..N_CHANNELS {
+                    let u = sspc[k].frac;
+                    a[k] = u * u * g_unit[k];
+                    b[k] = if u > 0.0 { p_const[k] } else { 0.0 };
+                    g += a[k];
+                    p += b[k];
+                }
+                (g, p)
+            };
+        for k in 0..N_CHANNELS {
+            thr[k] = crate::models::sspc::INSTANT_PU * self.sspc[k].rating_a;
+        }
+        let (mut g, mut p) = coeffs(&self.sspc, &mut a, &mut b);
+        let mut xs = [self.x[o], self.x[o + 1], self.x[o + 2]];
+        let on = self.en.epgs;
         for _ in 0..EPGS_SUBSTEPS {
-            for s in self.sspc.iter_mut() {
-                changed |= s.ramp(h);
+            if ramping {
+                for s in self.sspc.iter_mut() {
+                    changed |= s.ramp(h);
+                }
+                (g, p) = coeffs(&self.sspc, &mut a, &mut b);
             }
-            let (g, p) = self.bus_totals(&self.sig);
-            let mut xs = [self.x[o], self.x[o + 1], self.x[o + 2]];
-            let mut k1 = [0.0; 3];
-            let mut k2 = [0.0; 3];
-            if self.en.epgs {
+            if on {
+                let mut k1 = [0.0; 3];
+                let mut k2 = [0.0; 3];
                 self.epgs.deriv(&xs, g, p, &mut k1);
                 let xm = [xs[0] + h * k1[0], xs[1] + h * k1[1], xs[2] + h * k1[2]];
                 self.epgs.deriv(&xm, g, p, &mut k2);
@@ -840,24 +905,33 @@ impl Plant {
                     xs[i] += 0.5 * h * (k1[i] + k2[i]);
                 }
             }
-            self.x[o..o + 3].copy_from_slice(&xs);
-            let v = xs[1];
+            // instantaneous trip: checked every sub-step (100 us)
+            let v = xs[1].max(1.0);
+            let inv_v = 1.0 / v;
             for k in 0..N_CHANNELS {
-                let s = &mut self.sspc[k];
-                let u = s.frac;
-                let pk = u * u * g_unit[k] * v * v + if u > 0.0 { p_const[k] } else { 0.0 };
-                changed |= s.protect(pk / v.max(1.0), h);
+                let ik = a[k] * v + b[k] * inv_v;
+                if ik > thr[k] || self.sspc[k].over_s > 0.0 {
+                    changed |= self.sspc[k].protect(ik, h);
+                    (g, p) = coeffs(&self.sspc, &mut a, &mut b);
+                }
+            }
+        }
+        self.x[o..o + 3].copy_from_slice(&xs);
+        // I2t: once per frame with the end-of-frame current
+        let v = xs[1].max(1.0);
+        for k in 0..N_CHANNELS {
+            if a[k] > 0.0 || b[k] > 0.0 {
+                changed |= self.sspc[k].protect_i2t(a[k] * v + b[k] / v, FRAME_S);
             }
         }
         if changed {
             self.sig = self.eval(&self.x, &self.en);
         } else {
-            let (g, p) = self.bus_totals(&self.sig);
             self.sig.bus = self.epgs.output(&self.x[o..], g, p);
         }
     }
 
-    fn protect_frame(&mut self) {
+    fn protect_frame(&mut self, dt_s: f64) {
         let v = self.sig.bus.v.max(1.0);
         let mut tripped = false;
         for k in 0..N_CHANNELS {
@@ -866,7 +940,7 @@ impl Plant {
                 continue;
             }
             let pk = u * u * self.sig.g_unit[k] * v * v + self.sig.p_const[k];
-            tripped |= self.sspc[k].protect(pk / v, FRAME_S);
+            tripped |= self.sspc[k].protect(pk / v, dt_s);
         }
         if tripped {
             self.sig = self.eval(&self.x, &self.en);
@@ -895,15 +969,15 @@ impl Plant {
         self.ode = ode;
         self.x = x;
         self.sig = self.eval(&self.x, &en);
-        self.protect_frame();
-        self.account_energy();
+        self.protect_frame(FRAME_S);
         self.update_measurements();
+        self.account_energy();
     }
 
+    #[inline]
     fn account_energy(&mut self) {
         let b = &self.sig.bus;
-        let (g, p) = self.bus_totals(&self.sig);
-        let load_w = g * b.v * b.v + p;
+        let load_w = self.last_load_w;
         self.ledger.shaft_j += b.shaft_w * FRAME_S;
         self.ledger.loads_j += load_w * FRAME_S;
         self.ledger.losses_j += b.loss_w * FRAME_S;
@@ -915,6 +989,7 @@ impl Plant {
     }
 
     fn update_measurements(&mut self) {
+        self.meas_version += 1;
         let s = &self.sig;
         let v = s.bus.v;
         let m = &mut self.meas;
@@ -934,6 +1009,7 @@ impl Plant {
             c.state = sp.state();
             c.supply_fraction = u;
         }
+        self.last_load_w = total;
         m.epgs_loss_kw = s.bus.loss_w * 1e-3;
         m.total_power_kw = (total + s.bus.loss_w) * 1e-3;
         let e = &mut m.ecs;
@@ -968,6 +1044,12 @@ impl Plant {
     #[inline]
     pub fn measurements(&self) -> &Measurements {
         &self.meas
+    }
+
+    /// Incremented whenever the measurements (other than time and frame) are refreshed.
+    #[inline]
+    pub fn measurement_version(&self) -> u64 {
+        self.meas_version
     }
 
     /// Simulation time, s.
@@ -1039,7 +1121,7 @@ impl Plant {
         self.frame = (t / FRAME_S).round() as u64;
         self.t_s = self.frame as f64 * FRAME_S;
         self.mp = self.mission.sample(self.t_s, &mut self.cursor);
-        self.env = Env::from(&self.mp);
+        self.env = Env::from(&self.mp, None);
         self.en = Enabled::all();
         self.cabin_enabled_once = true;
         for s in self.sspc.iter_mut() {

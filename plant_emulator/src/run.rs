@@ -116,6 +116,10 @@ pub struct Summary {
     pub simulated_s: f64,
     /// Wall-clock seconds.
     pub wall_s: f64,
+    /// CPU seconds of the simulating thread (Linux `/proc/thread-self/schedstat`), if known.
+    pub cpu_s: Option<f64>,
+    /// Simulated time / CPU time of the simulating thread (load-independent), if known.
+    pub realtime_factor_cpu: Option<f64>,
     /// Test start, s.
     pub test_start_s: f64,
     /// Test end, s.
@@ -304,6 +308,7 @@ fn run_inner(
     opts: &RunOptions,
 ) -> Result<RunResult, RunError> {
     let start = Instant::now();
+    let cpu0 = thread_cpu_s();
     let mut plant = Plant::with_solver(scen, opts.solver);
     let test_start = plant.test_start_s();
     let end = opts
@@ -335,6 +340,9 @@ fn run_inner(
     let mut bins: Vec<[f64; 9]> = Vec::with_capacity(((end - test_start) / 0.1) as usize + 2);
     let mut bin_acc = [0.0f64; 9];
     let mut bin_n = 0u32;
+    let mut last_version = u64::MAX;
+    let mut trace_countdown = 0u64;
+    let mut last_b = [0.0f64; 9];
     let mut next_progress = Instant::now();
     let first_frame = plant.frame();
     while plant.frame() < end_frame {
@@ -351,15 +359,18 @@ fn run_inner(
             if first_cross.is_none() && p > scen.ems.threshold_kw {
                 first_cross = Some(m.t_s);
             }
-            for (k, c) in [ch::ECS, ch::FCS, ch::LGS, ch::AVIONICS].iter().enumerate() {
-                let st = m.channels[*c].state;
-                critical[k] |= st != SspcState::On;
+            let version = plant.measurement_version();
+            if version != last_version {
+                last_version = version;
+                for (k, c) in [ch::ECS, ch::FCS, ch::LGS, ch::AVIONICS].iter().enumerate() {
+                    critical[k] |= m.channels[*c].state != SspcState::On;
+                }
+                tdev = tdev.max((m.cabin.cabin_temp_c - m.cabin.temp_ref_c).abs());
+                pdev = pdev.max((m.cabin.pressure_mbar - m.cabin.pressure_setpoint_mbar).abs());
+                last_b = breakdown_arr(&plant.breakdown());
             }
-            tdev = tdev.max((m.cabin.cabin_temp_c - m.cabin.temp_ref_c).abs());
-            pdev = pdev.max((m.cabin.pressure_mbar - m.cabin.pressure_setpoint_mbar).abs());
-            let b = breakdown_arr(&plant.breakdown());
             for k in 0..9 {
-                bin_acc[k] += b[k];
+                bin_acc[k] += last_b[k];
             }
             bin_n += 1;
             if bin_n == 100 {
@@ -368,9 +379,12 @@ fn run_inner(
                 bin_n = 0;
             }
         }
-        if plant.frame() >= start_frame && (plant.frame() - start_frame).is_multiple_of(trace_every)
-        {
-            trace.push(trace_row(m));
+        if plant.frame() >= start_frame {
+            if trace_countdown == 0 {
+                trace.push(trace_row(m));
+                trace_countdown = trace_every;
+            }
+            trace_countdown -= 1;
         }
         if opts.progress && f.is_multiple_of(10_000) && Instant::now() >= next_progress {
             next_progress = Instant::now() + std::time::Duration::from_millis(250);
@@ -384,6 +398,10 @@ fn run_inner(
         }
     }
     let wall = start.elapsed().as_secs_f64();
+    let cpu = match (cpu0, thread_cpu_s()) {
+        (Some(a), Some(b)) if b > a => Some(b - a),
+        _ => None,
+    };
     if opts.progress {
         eprintln!(
             "\rsimulate: t = {:7.1} s of {:.0} s  [100 %]  {:.2} s wall",
@@ -437,6 +455,8 @@ fn run_inner(
         realtime_factor: sim / wall.max(1e-9),
         simulated_s: sim,
         wall_s: wall,
+        cpu_s: cpu,
+        realtime_factor_cpu: cpu.map(|c| sim / c),
         test_start_s: test_start,
         test_end_s: plant.t_s(),
         systems,
@@ -448,6 +468,13 @@ fn run_inner(
         trim_residual,
     };
     Ok(RunResult { summary, trace })
+}
+
+/// CPU time of the calling thread, s (Linux only; `None` elsewhere).
+pub fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
 }
 
 /// Writes a trace as CSV (header of [`TRACE_COLUMNS`]).

@@ -24,6 +24,8 @@ use crate::scenario::Level;
 pub const M_FULL_KG_S: f64 = 0.63;
 /// Pack design pressure ratio.
 pub const PR: f64 = 2.6;
+/// Isentropic temperature ratio minus one at the design point, `PR^0.2857 - 1` (checked in a test).
+pub const PR_TERM: f64 = 0.313_886_606;
 /// Compressor isentropic efficiency.
 pub const ETA_C: f64 = 0.78;
 /// Motor + drive efficiency.
@@ -74,7 +76,7 @@ pub struct EcsOut {
 /// Compressor outlet temperature, K.
 #[inline]
 pub fn t_comp_out_k(t_in_k: f64) -> f64 {
-    t_in_k * (1.0 + (PR.powf(0.2857) - 1.0) / ETA_C)
+    t_in_k * (1.0 + PR_TERM / ETA_C)
 }
 
 /// Stall margin at flow fraction `x`.
@@ -131,7 +133,7 @@ impl Ecs {
     /// Shaft power at full flow and inlet temperature, W.
     #[inline]
     pub fn p_shaft_full_w(t_in_k: f64) -> f64 {
-        M_FULL_KG_S * CP * t_in_k * (PR.powf(0.2857) - 1.0) / ETA_C
+        M_FULL_KG_S * CP * t_in_k * PR_TERM / ETA_C
     }
 
     #[inline]
@@ -277,6 +279,11 @@ mod tests {
 
     fn t_in() -> f64 {
         253.0 + 80.0 * 80.0 / (2.0 * CP)
+    }
+
+    #[test]
+    fn pressure_ratio_term() {
+        assert!((PR.powf(0.2857) - 1.0 - PR_TERM).abs() < 1e-9);
     }
 
     #[test]

@@ -112,6 +112,21 @@ impl Sspc {
         false
     }
 
+    /// The I2t part of [`Sspc::protect`] alone (the instantaneous part checked elsewhere).
+    #[inline]
+    pub fn protect_i2t(&mut self, i_a: f64, dt_s: f64) -> bool {
+        if self.trip.is_some() {
+            return false;
+        }
+        let ir = self.rating_a;
+        self.i2t = (self.i2t + (i_a * i_a - ir * ir) * dt_s).max(0.0);
+        if self.i2t >= I2T_K_PU * ir * ir {
+            self.trip_now(SspcState::TripI2t);
+            return true;
+        }
+        false
+    }
+
     fn trip_now(&mut self, s: SspcState) {
         self.trip = Some(s);
         self.frac = 0.0;

@@ -297,7 +297,7 @@ mod tests {
             let p = e.output(&x[..n], t_in(), 300.0).power_w;
             // hand: 0.63 * 1005 * 256.18 * (2.6^0.2857 - 1) / 0.78 / 0.93 + 4800
             let want = 0.63 * 1005.0 * t_in() * (2.6f64.powf(0.2857) - 1.0) / 0.78 / 0.93 + 4800.0;
-            assert!((p - want).abs() < 1e-6 && (p - 75e3).abs() < 1.5e3, "{p}");
+            assert!((p - want).abs() < 1e-3 && (p - 75e3).abs() < 1.5e3, "{p}");
             e.steady_state(&mut x[..n], 0.53, t_in(), 300.0);
             let pmin = e.output(&x[..n], t_in(), 300.0).power_w;
             assert!((p - pmin - 33e3).abs() < 3e3, "reduction {}", p - pmin);

@@ -148,8 +148,19 @@ pub struct PredictiveConfig {
     /// its nominal power in one step when its system switches it on (IPS
     /// enabling, de-icing zone rotation). When the predicted power plus those
     /// steps exceeds `threshold - target_margin`, the idle channels are
-    /// pre-faded in priority order. Default on.
+    /// pre-faded in priority order. A running system (some channels draw)
+    /// switches one more channel on at a time (a de-icing zone added when the
+    /// icing gets worse): its largest idle channel is pre-faded when it would
+    /// take the total over `threshold + step_allowance_kw`. Default on.
     pub switch_on_guard: bool,
+    /// How far over the threshold the switch-on of one more channel of a
+    /// running system may take the total before the guard pre-fades it.
+    /// Default 3 kW: the peak target of 108 kW.
+    pub step_allowance_kw: f32,
+    /// The guard's condition must hold this long before it pre-fades, so an
+    /// actuator transient does not cost two switchings per idle channel.
+    /// Default 2 s.
+    pub guard_persist_us: u32,
     /// Extra headroom required before the ECS is raised, on top of the
     /// expected increase of the next mode and the hysteresis. Default 8 kW:
     /// room for the actuator transients (FCS 4 kW continuous, 20 kW peak),
@@ -171,6 +182,8 @@ impl Default for PredictiveConfig {
             shed_band_kw: 2.0,
             partial_min_kw: 5.0,
             switch_on_guard: true,
+            step_allowance_kw: 3.0,
+            guard_persist_us: 2_000_000,
             raise_reserve_kw: 8.0,
             restore_reserve_kw: 0.0,
             fraction_step: 0.1,
@@ -477,6 +490,7 @@ impl EmsConfig {
         if !finite_non_negative(p.target_margin_kw)
             || !finite_non_negative(p.shed_band_kw)
             || !finite_non_negative(p.partial_min_kw)
+            || !finite_non_negative(p.step_allowance_kw)
             || !finite_non_negative(p.raise_reserve_kw)
             || !finite_non_negative(p.restore_reserve_kw)
             || !(0.01..=0.5).contains(&p.fraction_step)

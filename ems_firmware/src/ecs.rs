@@ -29,8 +29,10 @@ pub(crate) struct EcsContext<'a> {
     pub now_us: u64,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
-    /// What idle channels would add on switching on (kW; predictive only).
+    /// What idle systems that are off would add on switching on (kW; predictive only).
     pub pending_kw: f32,
+    /// What one more channel of a running system could add (kW; predictive only).
+    pub running_step_kw: f32,
     /// Overload, or loads shed without margin to restore them.
     pub pressure: bool,
     /// Number of channels below full supply.
@@ -131,11 +133,11 @@ impl EcsControl {
             let fits = match cfg.strategy {
                 Strategy::PaperThreshold => true,
                 Strategy::Predictive => {
-                    ctx.predicted_kw
-                        + ctx.pending_kw
-                        + Self::expected_increase_kw(ctx, self.cmd, prev)
-                        + cfg.predictive.raise_reserve_kw
-                        <= cfg.threshold_kw - cfg.hysteresis_kw
+                    let increase = Self::expected_increase_kw(ctx, self.cmd, prev);
+                    let base = ctx.predicted_kw + ctx.pending_kw + increase;
+                    base + cfg.predictive.raise_reserve_kw <= cfg.threshold_kw - cfg.hysteresis_kw
+                        && base + ctx.running_step_kw
+                            <= cfg.threshold_kw + cfg.predictive.step_allowance_kw
                 }
             };
             if fits {

@@ -157,16 +157,17 @@ impl Ems {
             margin_held_us,
             restore_allowed,
         };
-        let (pending_kw, restore_possible, active_shed) = match cfg.strategy {
+        let (pending_kw, running_step_kw, restore_possible, active_shed) = match cfg.strategy {
             Strategy::PaperThreshold => {
                 self.shedder.step_paper(&shed_ctx, &mut self.log);
                 // The paper lowers the ECS for as long as loads stay shed.
-                (0.0, false, self.shedder.supply().shed_count())
+                (0.0, 0.0, false, self.shedder.supply().shed_count())
             }
             Strategy::Predictive => {
                 self.shedder.step_predictive(&shed_ctx, &mut self.log);
                 (
                     self.shedder.pending_switch_on_kw(&shed_ctx),
+                    self.shedder.running_switch_on_kw(&shed_ctx),
                     margin && self.shedder.predictive_restore_possible(&shed_ctx),
                     self.shedder.active_shed_count(&shed_ctx),
                 )
@@ -184,6 +185,7 @@ impl Ems {
             now_us,
             predicted_kw,
             pending_kw,
+            running_step_kw,
             pressure: shed_wanted || (active_shed > 0 && !restore_possible),
             shed_count,
             margin_held_us,
@@ -627,22 +629,38 @@ mod tests {
         assert_eq!(out.status.sspc_switchings, 4);
     }
 
-    #[test]
-    fn predictive_pre_fades_an_idle_system_that_would_overload_on_switch_on() {
-        let mut b = predictive();
-        // The IPS card reports every channel off: its system is not on yet.
-        b.inputs.sspc_health.ips = InputHealth::Ok;
-        let ips: Vec<S> = S::ALL.into_iter().filter(|s| s.is_ips()).collect();
+    /// Runs the predictive bench at `kw` for `ticks` periods with the IPS
+    /// channels in `idle` reported as drawing nothing.
+    fn run_with_idle_ips(b: &mut Bench, kw: f32, ticks: u32, idle: &[S]) -> EmsOutputs {
         let mut out = b.out;
-        for _ in 0..100 {
-            b.set_total_kw(88.0);
-            out = b.tick();
-            for s in &ips {
+        for _ in 0..ticks {
+            b.set_total_kw(kw);
+            for s in idle {
                 let m = b.inputs.load_mut(s.channel()).unwrap();
                 m.state = SspcState::Off;
                 m.power_kw = 0.0;
             }
+            out = b.tick();
         }
+        for s in idle {
+            let m = b.inputs.load_mut(s.channel()).unwrap();
+            m.state = SspcState::Off;
+            m.power_kw = 0.0;
+        }
+        out
+    }
+
+    #[test]
+    fn predictive_pre_fades_an_idle_system_that_would_overload_on_switch_on() {
+        let mut b = predictive();
+        let ips: Vec<S> = S::ALL.into_iter().filter(|s| s.is_ips()).collect();
+        // The IPS card reports every channel off: its system is not on yet.
+        let out = run_with_idle_ips(&mut b, 88.0, 150, &ips);
+        assert_eq!(
+            out.status.shed_level, 0,
+            "the condition must hold 2 s first"
+        );
+        let out = run_with_idle_ips(&mut b, 88.0, 100, &ips);
         // 88 + 65 kW would cross; at 50 % the switch-on adds 16.25 kW: 104.25 < 104.5.
         for s in &ips {
             assert_eq!(out.supply.get(*s), SupplyFraction::HALF, "{s:?}");
@@ -657,6 +675,22 @@ mod tests {
             EcsMode::Full,
             "no ECS pressure for a system that is off"
         );
+    }
+
+    #[test]
+    fn predictive_pre_fades_the_idle_channels_of_a_running_system_near_the_threshold() {
+        let mut b = predictive();
+        let zones = [S::IpsZone1, S::IpsZone2, S::IpsZone3];
+        // Parting strips draw, the zones are idle: one zone more is +15 kW.
+        let out = run_with_idle_ips(&mut b, 92.0, 400, &zones);
+        assert_eq!(out.status.shed_level, 0, "92 + 15 <= 105 + 3");
+        let out = run_with_idle_ips(&mut b, 95.0, 400, &zones);
+        // 95 + 15 > 108: every idle zone to 50 % (95 + 3.75 <= 108).
+        for s in zones {
+            assert_eq!(out.supply.get(s), SupplyFraction::HALF, "{s:?}");
+        }
+        assert_eq!(out.supply.get(S::IpsParting), SupplyFraction::FULL);
+        assert_eq!(out.status.sspc_switchings, 3);
     }
 
     #[test]

@@ -40,6 +40,7 @@ pub(crate) struct Shedder {
     last_change: [Option<u64>; SHEDDABLE_COUNT],
     last_shed: Option<u64>,
     last_restore: Option<u64>,
+    guard_since: Option<u64>,
     switchings: u32,
 }
 
@@ -50,6 +51,7 @@ impl Default for Shedder {
             last_change: [None; SHEDDABLE_COUNT],
             last_shed: None,
             last_restore: None,
+            guard_since: None,
             switchings: 0,
         }
     }
@@ -185,22 +187,27 @@ impl Shedder {
         }
     }
 
-    /// What idle systems could add in one step when they switch on (kW): a
-    /// card whose sheddable channels are all idle (or at their floor with
-    /// nothing drawn) is a system that is off, and it switches on as a whole
-    /// (IPS enabling: parting strips and a zone at once), so the sum of its
-    /// idle channels at their present commands and nominal powers counts. A
-    /// card that runs switches channels over (de-icing zone rotation: one off,
-    /// the next on), which is no step. 0 when the switch-on guard is off.
-    pub(crate) fn pending_switch_on_kw(&self, ctx: &ShedContext<'_>) -> f32 {
+    /// What idle channels could add in one step (kW), as `(whole, running)`:
+    /// - `whole`: a card whose sheddable channels are all idle (or at their
+    ///   floor with nothing drawn) is a system that is off, and it switches on
+    ///   as a whole (IPS enabling: parting strips and a zone at once): the sum
+    ///   of its idle channels;
+    /// - `running`: on a card that runs, one idle channel may switch on (a
+    ///   de-icing zone added when the icing gets worse): the largest one.
+    ///
+    /// At the present commands and nominal powers; `(0, 0)` when the
+    /// switch-on guard is off.
+    fn switch_on_steps_kw(&self, ctx: &ShedContext<'_>) -> (f32, f32) {
         if !ctx.cfg.predictive.switch_on_guard {
-            return 0.0;
+            return (0.0, 0.0);
         }
-        let mut total = 0.0;
+        let mut whole = 0.0;
+        let mut running: f32 = 0.0;
         for card in [SspcCard::Cab, SspcCard::Ips] {
             let mut any = false;
             let mut all_idle = true;
             let mut sum = 0.0;
+            let mut max: f32 = 0.0;
             for ch in ctx
                 .cfg
                 .priority
@@ -210,16 +217,42 @@ impl Shedder {
                 any = true;
                 if self.idle(ctx, ch) {
                     let f = self.supply.get(ch).get();
-                    sum += nominal_kw(ctx.cfg, ch) * f * f;
+                    let step = nominal_kw(ctx.cfg, ch) * f * f;
+                    sum += step;
+                    max = max.max(step);
                 } else if !self.idle_at_floor(ctx, ch) {
                     all_idle = false;
                 }
             }
             if any && all_idle {
-                total += sum;
+                whole += sum;
+            } else {
+                running = running.max(max);
             }
         }
-        total
+        (whole, running)
+    }
+
+    /// What idle systems that are off would add when they switch on (kW).
+    pub(crate) fn pending_switch_on_kw(&self, ctx: &ShedContext<'_>) -> f32 {
+        self.switch_on_steps_kw(ctx).0
+    }
+
+    /// What one idle channel of a running system could add (kW).
+    pub(crate) fn running_switch_on_kw(&self, ctx: &ShedContext<'_>) -> f32 {
+        self.switch_on_steps_kw(ctx).1
+    }
+
+    /// Whether the switch-on guard wants an idle channel pre-faded: a system
+    /// that is off would take the total over `threshold - target_margin` on
+    /// switching on, or one more channel of a running system would take it
+    /// over `threshold + step_allowance`.
+    fn guard_wanted(&self, ctx: &ShedContext<'_>) -> bool {
+        let cfg = ctx.cfg;
+        let (whole, running) = self.switch_on_steps_kw(ctx);
+        let p = ctx.power_kw;
+        p + whole > cfg.threshold_kw - cfg.predictive.target_margin_kw
+            || p + whole + running > cfg.threshold_kw + cfg.predictive.step_allowance_kw
     }
 
     /// Channels below full supply that draw power now (not idle): those a
@@ -258,7 +291,8 @@ impl Shedder {
     ///    estimated excess plus the shed band in one action, whole channels
     ///    first in priority order, the last one partially (quantised);
     /// 2. else, switch-on guard: pre-fade idle channels whose switch-on would
-    ///    cross `threshold - target_margin`;
+    ///    cross `threshold - target_margin` (a system that is off) or
+    ///    `threshold + step_allowance` (one more channel of a running system);
     /// 3. else, once the margin has held for the restore dwell, restore one
     ///    channel (reverse priority), as far as the headroom under
     ///    `threshold - hysteresis` allows after the pending switch-ons.
@@ -273,20 +307,19 @@ impl Shedder {
             }
             return;
         }
-        let pending = self.pending_switch_on_kw(ctx);
-        let guard_excess = ctx.power_kw + pending - limit;
-        if guard_excess > 0.0 {
-            if shed_timing_ok {
-                self.guard_idle(ctx, log, limit);
+        if self.guard_wanted(ctx) {
+            // Only a condition that holds: a transient (an actuator peak)
+            // passes before any system switches on.
+            let since_wanted = since(ctx.mono_us, self.guard_since.or(Some(ctx.mono_us)));
+            self.guard_since = self.guard_since.or(Some(ctx.mono_us));
+            if shed_timing_ok && since_wanted >= u64::from(cfg.predictive.guard_persist_us) {
+                self.guard_idle(ctx, log);
             }
             return;
         }
+        self.guard_since = None;
         if self.restore_timing_ok(ctx) {
-            self.restore_within(
-                ctx,
-                log,
-                cfg.threshold_kw - cfg.hysteresis_kw - ctx.predicted_kw - pending,
-            );
+            self.restore_within(ctx, log, self.predictive_headroom_kw(ctx));
         }
     }
 
@@ -350,10 +383,10 @@ impl Shedder {
         }
     }
 
-    fn guard_idle(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog, limit: f32) {
+    fn guard_idle(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog) {
         let mut acted = false;
         for ch in ctx.cfg.priority.iter() {
-            if ctx.power_kw + self.pending_switch_on_kw(ctx) <= limit {
+            if !self.guard_wanted(ctx) {
                 break;
             }
             if self.idle(ctx, ch)
@@ -393,7 +426,16 @@ impl Shedder {
             self.full_power_kw(ctx, ch).max(0.0)
         };
         let increase = full * (1.0 - cmd * cmd);
-        (increase <= headroom).then_some((ch, 1.0))
+        if increase > headroom {
+            return None;
+        }
+        // Not if the switch-on guard would fade it again at once.
+        let mut trial = self.clone();
+        trial.supply.set(ch, SupplyFraction::FULL);
+        if trial.guard_wanted(ctx) {
+            return None;
+        }
+        Some((ch, 1.0))
     }
 
     fn predictive_headroom_kw(&self, ctx: &ShedContext<'_>) -> f32 {

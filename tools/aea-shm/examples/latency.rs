@@ -16,6 +16,9 @@
 //! - `lock-step step`: `LockstepLeader::step` with a follower that does nothing: tick out,
 //!   acknowledgement back (two wake-ups), back to back; then the same with both sides
 //!   polling 50 us before they sleep (`RigOptions::spin_before_block`).
+//! - `dead peer found`: the follower is SIGKILLed during a step; time from the kill until
+//!   `end_step` returns `PeerDied`, with the default 20 ms liveness interval and with 5 ms
+//!   (10 trials each).
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -145,6 +148,52 @@ fn follower(instance: &str, spin: bool) {
     }
 }
 
+/// Acknowledges 10 steps, then hangs until killed.
+fn follower_stuck(instance: &str) {
+    let rig = Rig::open(instance, "follower").unwrap();
+    let mut f = LockstepFollower::new(&rig, node_ids::EMS).unwrap();
+    for _ in 0..10 {
+        let Tick::Step(_) = f.next_tick(LONG).unwrap() else {
+            return;
+        };
+        f.ack(0).unwrap();
+    }
+    loop {
+        std::thread::park();
+    }
+}
+
+/// SIGKILL the follower during a step; time until `end_step` reports `PeerDied`.
+fn dead_peer_bench(args: &Args, liveness: Duration, trials: u32) -> Histogram<u64> {
+    let mut h = Histogram::<u64>::new_with_bounds(1, 100_000_000_000, 3).unwrap();
+    for trial in 0..trials {
+        let instance = format!("{}-dead{}-{trial}", args.instance, liveness.as_millis());
+        let options = RigOptions {
+            liveness_interval: liveness,
+            ..RigOptions::default()
+        };
+        let rig = Rig::open_with(&instance, "plant", options).unwrap();
+        let mut peer = spawn_peer("follower-stuck", &instance);
+        let mut leader = LockstepLeader::new(&rig, &[node_ids::EMS], 1_000_000).unwrap();
+        for k in 0..10 {
+            leader.step(k * 1_000_000, LONG).unwrap();
+        }
+        leader.begin_step(10_000_000, LONG).unwrap();
+        let pid = libc::pid_t::try_from(peer.id()).unwrap();
+        // SAFETY: kill(2) takes plain integers; `pid` is our child, not yet reaped.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+        let killed = Instant::now();
+        match leader.end_step(LONG) {
+            Err(aea_shm::LockstepError::PeerDied { .. }) => {}
+            other => panic!("expected PeerDied, got {other:?}"),
+        }
+        h.record((killed.elapsed().as_nanos() as u64).max(1))
+            .unwrap();
+        peer.wait().unwrap();
+    }
+    h
+}
+
 fn report(name: &str, h: &Histogram<u64>) {
     let us = |ns: u64| ns as f64 / 1000.0;
     println!(
@@ -266,6 +315,7 @@ fn main() {
         Some("echo-spin") => return echo(&args.instance, true),
         Some("follower") => return follower(&args.instance, false),
         Some("follower-spin") => return follower(&args.instance, true),
+        Some("follower-stuck") => return follower_stuck(&args.instance),
         Some(other) => panic!("unknown peer {other}"),
         None => {}
     }
@@ -283,4 +333,8 @@ fn main() {
     report("lock-step step (tick+ack)", &steps);
     let steps = lockstep_bench(&args, true);
     report("lock-step step, 50 us spin", &steps);
+    for ms in [20, 5] {
+        let h = dead_peer_bench(&args, Duration::from_millis(ms), 10);
+        report(&format!("dead peer found, {ms} ms liveness"), &h);
+    }
 }

@@ -16,7 +16,7 @@ use iceoryx2::prelude::*;
 
 use crate::error::{OpenError, PublishError, ReceiveError};
 use crate::payload::{AnalogSample, ClockTick, StepAck, TelemetryRecord};
-use crate::rig::{DeadNode, Rig, Svc, remove_stale_resources};
+use crate::rig::{DeadNode, DeadView, Rig, Svc, find_dead_nodes, remove_stale_resources};
 
 /// Event id sent after every sample.
 const EVENT_SAMPLE: usize = 1;
@@ -293,6 +293,8 @@ pub struct Subscriber<T: Payload> {
     listener: Listener<Svc>,
     pubsub: PubSubFactory<T>,
     dead_notifier_seen: bool,
+    /// Dead peers reported and not yet cleaned up (done on drop, after the report).
+    pending_cleanup: Vec<DeadView>,
     /// Last time an event arrived or the peers were checked.
     last_activity: Instant,
 }
@@ -322,6 +324,7 @@ impl<T: Payload> Subscriber<T> {
             listener,
             pubsub,
             dead_notifier_seen: false,
+            pending_cleanup: Vec::new(),
             last_activity: Instant::now(),
         })
     }
@@ -482,11 +485,27 @@ impl<T: Payload> Subscriber<T> {
         Ok(woken)
     }
 
-    fn dead_peers(&self) -> Result<Vec<String>, ReceiveError> {
-        let dead = remove_stale_resources(&self.peer_prefix).map_err(|e| ReceiveError::Wait {
+    /// The dead processes of this instance, reported at once; their cleanup (20-40 ms here)
+    /// waits until this subscriber is dropped, so that the report is not delayed by it.
+    fn dead_peers(&mut self) -> Result<Vec<String>, ReceiveError> {
+        let dead = find_dead_nodes(&self.peer_prefix).map_err(|e| ReceiveError::Wait {
             service: self.service.clone(),
             reason: e.to_string(),
         })?;
-        Ok(dead.into_iter().map(DeadNode::describe).collect())
+        let mut names = Vec::with_capacity(dead.len());
+        for (node, view) in dead {
+            names.push(node.describe());
+            self.pending_cleanup.push(view);
+        }
+        Ok(names)
+    }
+}
+
+impl<T: Payload> Drop for Subscriber<T> {
+    fn drop(&mut self) {
+        for view in self.pending_cleanup.drain(..) {
+            // Another process may be at it already; then it finishes the job.
+            let _ = view.try_remove_stale_resources();
+        }
     }
 }

@@ -29,8 +29,9 @@ pub const MAX_NAME_LEN: usize = 48;
 pub struct RigOptions {
     /// How long a blocking wait may see no traffic before it checks for dead peers
     /// (iceoryx2 node monitoring). A peer killed while we wait on it is reported within about
-    /// this interval (plus one scan of the node list, about a millisecond). The check costs
-    /// nothing while traffic flows. Default 50 ms.
+    /// this interval plus the time the kernel takes to end the process (a few ms; measured
+    /// 25-45 ms in all with the default). The check (one scan of the node list, about
+    /// 0.2 ms) costs nothing while traffic flows. Default 20 ms.
     pub liveness_interval: Duration,
     /// How long a follower waits for the first tick before it repeats its join message
     /// (the leader may start after the follower). Default 20 ms.
@@ -55,7 +56,7 @@ pub struct RigOptions {
 impl Default for RigOptions {
     fn default() -> Self {
         Self {
-            liveness_interval: Duration::from_millis(50),
+            liveness_interval: Duration::from_millis(20),
             join_retry: Duration::from_millis(20),
             backpressure_limit: Duration::from_secs(1),
             min_dev_shm_bytes: 16 << 20,
@@ -123,6 +124,22 @@ impl DeadNode {
 /// starts with `name_prefix` (all of them for `""`). Dead listeners' peers are woken with the
 /// dead-notifier event.
 pub fn remove_stale_resources(name_prefix: &str) -> Result<Vec<DeadNode>, OpenError> {
+    let dead = find_dead_nodes("")?;
+    Ok(dead
+        .into_iter()
+        .filter_map(|(mut node, view)| {
+            node.removed = view.try_remove_stale_resources().is_ok();
+            node.name.starts_with(name_prefix).then_some(node)
+        })
+        .collect())
+}
+
+/// A dead node found but not yet cleaned up.
+pub(crate) type DeadView = iceoryx2::node::DeadNodeView<Svc>;
+
+/// Lists the dead nodes whose name starts with `name_prefix` without touching them (one
+/// directory scan, about 0.2 ms; the cleanup of one dead node takes 20-40 ms here).
+pub(crate) fn find_dead_nodes(name_prefix: &str) -> Result<Vec<(DeadNode, DeadView)>, OpenError> {
     let mut found = Vec::new();
     Node::<Svc>::list(Config::global_config(), |state| {
         if let NodeState::Dead(view) = state {
@@ -130,9 +147,13 @@ pub fn remove_stale_resources(name_prefix: &str) -> Result<Vec<DeadNode>, OpenEr
                 Some(d) => (d.name().as_str().to_owned(), Some(d.process_id().value())),
                 None => (String::new(), None),
             };
-            let removed = view.try_remove_stale_resources().is_ok();
             if name.starts_with(name_prefix) {
-                found.push(DeadNode { name, pid, removed });
+                let node = DeadNode {
+                    name,
+                    pid,
+                    removed: false,
+                };
+                found.push((node, view));
             }
         }
         CallbackProgression::Continue

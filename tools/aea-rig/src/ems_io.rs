@@ -160,6 +160,13 @@ impl EmsCanRx {
     pub fn stats(&self) -> EmsRxStats {
         self.stats
     }
+
+    /// True once every message the EMS consumes has been received good at least once
+    /// (the board has the bus state; see [`crate::inproc::EmsNode::tick`]).
+    pub fn all_inputs_seen(&self) -> bool {
+        self.slots.iter().all(|(_, s)| s.last_ok_us.is_some())
+            && self.inputs.generator.sample_time_us > 0
+    }
 }
 
 fn state(v: Option<f64>) -> SspcState {

@@ -13,6 +13,18 @@ pub struct EmsNode {
     tx: EmsCanTx,
     control_period_us: u64,
     outputs: EmsOutputs,
+    boot: Boot,
+}
+
+/// The board's start: it listens before it commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Boot {
+    /// Nothing seen yet.
+    Cold,
+    /// Listening since this board time.
+    Listening(u64),
+    /// Running the control task.
+    Running,
 }
 
 /// Why the EMS node could not be set up from a scenario.
@@ -80,6 +92,7 @@ impl EmsNode {
             tx: EmsCanTx::new(),
             control_period_us,
             outputs,
+            boot: Boot::Cold,
         })
     }
 
@@ -93,9 +106,35 @@ impl EmsNode {
         self.rx.on_frame(now_us, f);
     }
 
+    /// How long a starting board waits for the bus state before it runs degraded.
+    pub const BOOT_TIMEOUT_US: u64 = 500_000;
+
     /// Board time `now_us` (a whole ms): runs the control task when a control period
     /// starts, and appends the frames due now.
+    ///
+    /// A starting (or restarted) board first listens: it sends nothing and runs no
+    /// control until every input message has been received once, so it resynchronises
+    /// with the bus state instead of shedding on inputs it has not seen yet (the SSPCs
+    /// keep their last commands meanwhile). After [`Self::BOOT_TIMEOUT_US`] without a full
+    /// set it starts anyway and the firmware's degraded-input handling takes over.
     pub fn tick(&mut self, now_us: u64, out: &mut Vec<CanFrame>) {
+        match self.boot {
+            Boot::Running => {}
+            Boot::Cold | Boot::Listening(_) => {
+                let since = match self.boot {
+                    Boot::Listening(t) => t,
+                    _ => now_us,
+                };
+                if self.rx.all_inputs_seen()
+                    || now_us.saturating_sub(since) >= Self::BOOT_TIMEOUT_US
+                {
+                    self.boot = Boot::Running;
+                } else {
+                    self.boot = Boot::Listening(since);
+                    return;
+                }
+            }
+        }
         if now_us % self.control_period_us == 0 {
             let inputs = *self.rx.inputs(now_us);
             self.outputs = self.ems.step(now_us, &inputs);

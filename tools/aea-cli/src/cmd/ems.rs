@@ -159,5 +159,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             }
         }
     }
+    // The firmware's event log (the last entries), for the run's ems.log.
+    for ev in node.firmware().events() {
+        eprintln!(
+            "aea ems: event t={:.3} s {:?}",
+            ev.time_us as f64 / 1e6,
+            ev.kind
+        );
+    }
     Ok(())
 }

@@ -272,7 +272,7 @@ impl EmsCanTx {
     pub fn frames_due(&mut self, now_us: u64, o: &EmsOutputs, out: &mut Vec<CanFrame>) {
         let k = now_us / 1000;
         for (meta, sender) in &mut self.messages {
-            if k % period_frames(meta) != 0 {
+            if !k.is_multiple_of(period_frames(meta)) {
                 continue;
             }
             let Ok(mut enc) = Encoder::new(meta.id) else {

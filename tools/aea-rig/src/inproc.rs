@@ -81,7 +81,7 @@ impl EmsNode {
 
     /// A board running `cfg` every `control_period_us`.
     pub fn new(cfg: EmsConfig, control_period_us: u64) -> Result<Self, EmsNodeCreateError> {
-        if control_period_us == 0 || control_period_us % 1000 != 0 {
+        if control_period_us == 0 || !control_period_us.is_multiple_of(1000) {
             return Err(EmsNodeCreateError::BadControlPeriod(control_period_us));
         }
         let ems = Ems::new(cfg).map_err(EmsNodeCreateError::Config)?;
@@ -135,7 +135,7 @@ impl EmsNode {
                 }
             }
         }
-        if now_us % self.control_period_us == 0 {
+        if now_us.is_multiple_of(self.control_period_us) {
             let inputs = *self.rx.inputs(now_us);
             self.outputs = self.ems.step(now_us, &inputs);
         }

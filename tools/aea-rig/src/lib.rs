@@ -44,7 +44,7 @@ pub const SYNC_FRAMES: u64 = 10;
 fn ids_due(k: u64, sender: impl Fn(&str) -> bool) -> Vec<u32> {
     can_dbc::MESSAGES
         .iter()
-        .filter(|m| m.cycle_time_ms > 0 && sender(m.sender) && k % period_frames(m) == 0)
+        .filter(|m| m.cycle_time_ms > 0 && sender(m.sender) && k.is_multiple_of(period_frames(m)))
         .map(|m| m.id)
         .collect()
 }

@@ -49,7 +49,7 @@ impl PlantCanTx {
     /// when `k % p == 0`), encoded from `m`.
     pub fn frames_due(&mut self, k: u64, m: &Measurements, out: &mut Vec<CanFrame>) {
         for (meta, sender) in &mut self.messages {
-            if k % period_frames(meta) != 0 {
+            if !k.is_multiple_of(period_frames(meta)) {
                 continue;
             }
             let mut enc = match Encoder::new(meta.id) {

@@ -91,7 +91,7 @@ impl<C: Controller, S: TraceSink> Controller for Recording<C, S> {
     fn on_frame(&mut self, frame: u64, t_s: f64, meas: &Measurements, cmd: &mut Commands) {
         self.inner.on_frame(frame, t_s, meas, cmd);
         self.stats.add(meas, cmd);
-        if frame % self.every_frames == 0 {
+        if frame.is_multiple_of(self.every_frames) {
             self.sink.row(&trace::row(meas, cmd));
         }
     }

@@ -57,7 +57,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let scen = load_scenario(&args.scenario)?;
     let cfg = firmware_config(&scen.ems, args.strategy.as_deref())
         .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;
-    if args.control_period_ms == 0 || args.control_period_ms % aea_rig::SYNC_FRAMES != 0 {
+    if args.control_period_ms == 0 || !args.control_period_ms.is_multiple_of(aea_rig::SYNC_FRAMES) {
         return Err(CliError::bad_input(format!(
             "--control-period-ms {}: expected a positive multiple of {} ms",
             args.control_period_ms,

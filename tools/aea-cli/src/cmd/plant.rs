@@ -153,7 +153,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         analog
             .publish(&analog_sample(k, &m))
             .map_err(|e| CliError::Failed(anyhow::anyhow!("analog: {e}")))?;
-        if k % aea_rig::SYNC_FRAMES == 0 {
+        if k.is_multiple_of(aea_rig::SYNC_FRAMES) {
             out.clear();
             node.publish(k, &m, &mut out);
             frames_sent += out.len() as u64;
@@ -177,7 +177,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         }
         let cmd: Commands = node.commands(k);
         stats.add(&m, &cmd);
-        if k % trace_every == 0 {
+        if k.is_multiple_of(trace_every) {
             let row = trace::row(&m, &cmd);
             let rec = TelemetryRecord::from_values(k, k * 1_000_000, &row).map_err(|_| {
                 CliError::Failed(anyhow::anyhow!("telemetry record too small for the trace"))

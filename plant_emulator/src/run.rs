@@ -340,11 +340,15 @@ fn run_inner(
     let mut bins: Vec<[f64; 9]> = Vec::with_capacity(((end - test_start) / 0.1) as usize + 2);
     let mut bin_acc = [0.0f64; 9];
     let mut bin_n = 0u32;
-    let mut last_version = u64::MAX;
     let mut trace_countdown = 0u64;
+    let mut last_version = u64::MAX;
     let mut last_b = [0.0f64; 9];
     let mut next_progress = Instant::now();
     let first_frame = plant.frame();
+    if plant.frame() >= start_frame {
+        trace.push(trace_row(plant.measurements()));
+        trace_countdown = trace_every - 1;
+    }
     while plant.frame() < end_frame {
         let f = plant.frame();
         let t = plant.t_s();

@@ -1,0 +1,286 @@
+//! Integration tests of the whole plant on the paper scenario: golden trace,
+//! determinism, trim vs settle, bus energy balance, ode23 agreement, the ECS /
+//! SSPC reaction to EMS commands, and loader errors.
+//!
+//! The golden trace is regenerated with `AEA_BLESS=1 cargo test -p plant_emulator --test plant`.
+
+use plant_emulator::engine::{Plant, Solver};
+use plant_emulator::ports::{Commands, Controller, Measurements, NoEms, ch};
+use plant_emulator::run::{Init, RunOptions, RunResult, TRACE_COLUMNS, run_scenario, write_trace};
+use plant_emulator::scenario::{Level, Levels, Scenario, ScenarioLoadError};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn paper() -> Scenario {
+    Scenario::load(root().join("scenarios/paper.toml")).expect("paper scenario loads")
+}
+
+fn settle_run() -> &'static RunResult {
+    static R: OnceLock<RunResult> = OnceLock::new();
+    R.get_or_init(|| {
+        let o = RunOptions {
+            trace_period_s: Some(1.0),
+            ..RunOptions::default()
+        };
+        run_scenario(&paper(), &mut NoEms, &o, None).expect("runs")
+    })
+}
+
+#[test]
+fn golden_trace_paper_no_ems_1hz() {
+    let res = settle_run();
+    let mut text = Vec::new();
+    write_trace(&mut text, &res.trace).unwrap();
+    let text = String::from_utf8(text).unwrap();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/paper_no_ems_1hz.csv");
+    if std::env::var_os("AEA_BLESS").is_some() {
+        std::fs::write(&path, &text).unwrap();
+        return;
+    }
+    let want = std::fs::read_to_string(&path).expect("golden file exists (AEA_BLESS=1 to create)");
+    let (got_l, want_l): (Vec<&str>, Vec<&str>) = (text.lines().collect(), want.lines().collect());
+    assert_eq!(got_l[0], want_l[0], "header");
+    assert_eq!(got_l.len(), want_l.len(), "rows");
+    for (n, (g, w)) in got_l.iter().zip(&want_l).enumerate().skip(1) {
+        for (k, (a, b)) in g.split(',').zip(w.split(',')).enumerate() {
+            let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+            // 6 significant digits are written: allow one unit in the last place
+            let tol = 2e-5 * b.abs().max(1e-3);
+            assert!(
+                (a - b).abs() <= tol,
+                "row {n} column {}: {a} vs golden {b}",
+                TRACE_COLUMNS[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn paper_no_ems_matches_table3() {
+    let s = &settle_run().summary;
+    assert!(
+        (s.peak_power_kw - 158.0).abs() <= 5.0,
+        "peak {}",
+        s.peak_power_kw
+    );
+    let cross = s.first_threshold_crossing_s.expect("crosses 105 kW");
+    assert!((cross - 180.0).abs() <= 5.0, "first crossing {cross}");
+    assert_eq!(s.critical_loads_shed, 0);
+    for p in &s.systems {
+        if p.system == "epgs_loss" {
+            continue; // quadratic loss law: see docs/models.md
+        }
+        if p.table3_continuous_kw > 0.0 {
+            let e = (p.continuous_kw - p.table3_continuous_kw).abs() / p.table3_continuous_kw;
+            assert!(
+                e <= 0.05,
+                "{} continuous {} vs {}",
+                p.system,
+                p.continuous_kw,
+                p.table3_continuous_kw
+            );
+        }
+        let e = (p.peak_kw - p.table3_peak_kw).abs() / p.table3_peak_kw;
+        assert!(
+            e <= 0.05,
+            "{} peak {} vs {}",
+            p.system,
+            p.peak_kw,
+            p.table3_peak_kw
+        );
+    }
+}
+
+#[test]
+fn trim_agrees_with_settle() {
+    let settle = settle_run();
+    let o = RunOptions {
+        init: Init::Trim,
+        until_s: Some(300.0),
+        trace_period_s: Some(1.0),
+        ..RunOptions::default()
+    };
+    let trim = run_scenario(&paper(), &mut NoEms, &o, None).unwrap();
+    assert!(trim.summary.trim_residual.unwrap() < 1e-6);
+    let mut max_rel: f64 = 0.0;
+    for (a, b) in trim.trace.iter().zip(&settle.trace) {
+        assert!((a[0] - b[0]).abs() < 1e-9);
+        max_rel = max_rel.max((a[1] - b[1]).abs() / b[1]);
+    }
+    assert!(max_rel < 0.005, "total power within 0.5 %: {max_rel}");
+}
+
+fn frames(p: &mut Plant, cmd: &Commands, until_s: f64) {
+    while p.t_s() < until_s - 1e-9 {
+        p.step_frame(cmd);
+    }
+}
+
+#[test]
+fn deterministic_bit_identical() {
+    let scen = paper();
+    let run = || {
+        let mut p = Plant::new(&scen);
+        p.trim().unwrap();
+        let mut v: Vec<Measurements> = Vec::new();
+        let cmd = Commands::default();
+        for _ in 0..5000 {
+            p.step_frame(&cmd);
+            v.push(*p.measurements());
+        }
+        v
+    };
+    let (a, b) = (run(), run());
+    assert!(a == b, "two runs of the same scenario differ");
+}
+
+#[test]
+fn bus_energy_balance_level2() {
+    let mut scen = paper();
+    scen.levels = Levels::all(Level::Level2);
+    let mut p = Plant::new(&scen);
+    p.trim().unwrap();
+    let cmd = Commands::default();
+    frames(&mut p, &cmd, 160.0);
+    let (l0, e0) = (p.ledger(), p.stored_energy_j());
+    // through the icing onset (IPS load step at 179 s) and de-icing switching
+    frames(&mut p, &cmd, 200.0);
+    let (l1, e1) = (p.ledger(), p.stored_energy_j());
+    let shaft = l1.shaft_j - l0.shaft_j;
+    let absorbed = l1.loads_j - l0.loads_j;
+    let losses = l1.losses_j - l0.losses_j;
+    let err = (shaft - absorbed - losses - (e1 - e0)).abs() / shaft;
+    assert!(
+        err < 0.005,
+        "generated {shaft} J vs absorbed {absorbed} + losses {losses}: {err}"
+    );
+}
+
+#[test]
+fn ode23_agrees_with_fixed_step() {
+    let mut scen = paper();
+    scen.levels = Levels::all(Level::Level2);
+    let o = |solver| RunOptions {
+        solver,
+        init: Init::Trim,
+        until_s: Some(185.0),
+        ..RunOptions::default()
+    };
+    let f = run_scenario(&scen, &mut NoEms, &o(Solver::Fixed), None).unwrap();
+    let r = run_scenario(&scen, &mut NoEms, &o(Solver::Ode23), None).unwrap();
+    let rel = (f.summary.mean_power_kw - r.summary.mean_power_kw).abs() / r.summary.mean_power_kw;
+    assert!(rel < 0.01, "mean total power within 1 %: {rel}");
+    for (a, b) in f.trace.iter().zip(&r.trace) {
+        assert!(
+            (a[1] - b[1]).abs() / b[1] < 0.01,
+            "t {}: {} vs {}",
+            a[0],
+            a[1],
+            b[1]
+        );
+    }
+}
+
+/// A crude EMS for the test: sheds A, B, C, fades IPS to 50 % and asks for ECO3 from 200 s to 400 s.
+struct Shed;
+impl Controller for Shed {
+    fn on_frame(&mut self, _f: u64, t: f64, _m: &Measurements, cmd: &mut Commands) {
+        *cmd = Commands::default();
+        if (200.0..400.0).contains(&t) {
+            cmd.supply_fraction = [0.0, 0.0, 0.0, 0.5, 0.5, 0.5, 0.5];
+            cmd.ecs_mode = 3;
+        }
+    }
+}
+
+#[test]
+fn plant_reacts_to_ems_commands_and_cabin_stays_within_limits() {
+    let o = RunOptions {
+        init: Init::Trim,
+        until_s: Some(450.0),
+        trace_period_s: Some(1.0),
+        ..RunOptions::default()
+    };
+    let res = run_scenario(&paper(), &mut Shed, &o, None).unwrap();
+    let at = |t: f64| res.trace.iter().find(|r| (r[0] - t).abs() < 0.5).unwrap();
+    let col = |name: &str| TRACE_COLUMNS.iter().position(|c| *c == name).unwrap();
+    let r = at(290.0);
+    assert_eq!(r[col("equip_power_kw")], 0.0);
+    assert_eq!(r[col("ecs_mode")], 3.0);
+    let ecs = r[col("ecs_power_kw")];
+    assert!((ecs - 48.0).abs() < 3.0, "ECS at ECO3 about 50 kW: {ecs}");
+    // IPS: 20 kW strips + 15 kW zone at 50 % voltage = 35 / 4
+    let ips = r[col("ips_power_kw")];
+    assert!(
+        (ips - 35.0 / 4.0).abs() < 0.5,
+        "IPS power follows u^2: {ips}"
+    );
+    let s = &res.summary;
+    assert!(
+        s.cabin_temp_max_dev_c < 1.0,
+        "cabin temperature within 1 degC: {}",
+        s.cabin_temp_max_dev_c
+    );
+    assert!(
+        s.cabin_pressure_max_dev_mbar < 20.0,
+        "cabin pressure within 20 mbar: {}",
+        s.cabin_pressure_max_dev_mbar
+    );
+    assert_eq!(s.critical_loads_shed, 0);
+    assert!(s.peak_power_kw < 160.0);
+    let _ = ch::ECS;
+}
+
+#[test]
+fn loader_errors_name_file_field_expected() {
+    let dir = std::env::temp_dir().join(format!("aea-plant-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root().join("scenarios/paper.toml")).unwrap();
+    std::fs::copy(
+        root().join("scenarios/paper_mission.csv"),
+        dir.join("paper_mission.csv"),
+    )
+    .unwrap();
+    let write = |name: &str, t: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, t).unwrap();
+        p
+    };
+    let bad_level = write(
+        "a.toml",
+        &text.replace("epgs = \"level2\"", "epgs = \"level3\""),
+    );
+    let e = Scenario::load(&bad_level).unwrap_err().to_string();
+    assert!(
+        e.contains("a.toml") && e.contains("level3") && e.contains("level1"),
+        "{e}"
+    );
+    let bad_rating = write(
+        "b.toml",
+        &text.replace("rating_kw = 160.0", "rating_kw = -1.0"),
+    );
+    let e = Scenario::load(&bad_rating).unwrap_err();
+    assert!(matches!(e, ScenarioLoadError::Invalid { .. }), "{e}");
+    assert!(e.to_string().contains("epgs.rating_kw"), "{e}");
+    let csv = std::fs::read_to_string(dir.join("paper_mission.csv")).unwrap();
+    write("paper_mission.csv", &csv.replacen("253,", "9999,", 1));
+    let e = Scenario::load(write("c.toml", &text))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("paper_mission.csv") && e.contains("oat_k") && e.contains("180..330 K"),
+        "{e}"
+    );
+    let e = Scenario::load(dir.join("missing.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing.toml"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -9,17 +9,19 @@
 //! also checks the values itself (finite, plausible range, sample age).
 //!
 //! ```
-//! use ems_firmware::{Channel, EmsInputs, InputHealth, SspcState};
+//! use ems_firmware::{Channel, EcsMode, EmsInputs, InputHealth, SspcState};
+//! # fn main() -> Result<(), &'static str> {
 //! let mut inputs = EmsInputs::default(); // nothing received yet: all stale
 //! inputs.generator.voltage_v = 270.0;
 //! inputs.generator.current_a = 300.0;
 //! inputs.generator.sample_time_us = 1_000;
 //! inputs.generator.health = InputHealth::Ok;
-//! if let Some(fcs) = inputs.load_mut(Channel::Fcs) {
-//!     fcs.power_kw = 4.0;
-//!     fcs.state = SspcState::On;
-//! }
+//! let fcs = inputs.load_mut(Channel::Fcs).ok_or("no FCS channel")?;
+//! fcs.power_kw = 4.0;
+//! fcs.state = SspcState::from_raw(1).ok_or("bad SSPC state")?; // raw 1 = ON
+//! inputs.ecs.min_mode_allowed = EcsMode::from_raw(4).ok_or("bad ECS mode")?;
 //! assert_eq!(inputs.load(Channel::Fcs).power_kw, 4.0);
+//! # Ok(()) }
 //! ```
 
 use crate::channels::{CHANNEL_COUNT, Channel, EcsMode, SspcCard, SspcState};

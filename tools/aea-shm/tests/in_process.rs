@@ -303,3 +303,41 @@ fn spinning_receiver_gets_the_same_samples() {
     publisher.publish(&AnalogSample::zeroed(5, 5)).unwrap();
     assert_eq!(sub.recv_timeout(LONG).unwrap().map(|s| s.step), Some(5));
 }
+
+#[test]
+fn a_peer_with_another_layout_or_qos_is_refused() {
+    use iceoryx2::prelude::*;
+    // Another process (a build with a different payload, or different QoS) made the
+    // services first, through iceoryx2 directly.
+    let inst = instance("mismatch");
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let analog: ServiceName = format!("aea-hil/{inst}/analog")
+        .as_str()
+        .try_into()
+        .unwrap();
+    let _other_layout = node
+        .service_builder(&analog)
+        .publish_subscribe::<u64>()
+        .create()
+        .unwrap();
+    let clock: ServiceName = format!("aea-hil/{inst}/clock").as_str().try_into().unwrap();
+    let _other_qos = node
+        .service_builder(&clock)
+        .publish_subscribe::<aea_shm::ClockTick>()
+        .subscriber_max_buffer_size(1)
+        .create()
+        .unwrap();
+
+    let rig = Rig::open(&inst, "ems").unwrap();
+    for result in [
+        rig.analog_subscriber().map(|_| ()),
+        rig.subscriber::<aea_shm::ClockTick>().map(|_| ()),
+    ] {
+        match result {
+            Err(aea_shm::OpenError::Service { reason, .. }) => {
+                assert!(reason.starts_with("publish-subscribe"), "{reason}")
+            }
+            other => panic!("expected a refused service, got {other:?}"),
+        }
+    }
+}

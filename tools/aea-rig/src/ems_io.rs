@@ -1,10 +1,10 @@
 //! The EMS board's side of the bus: frames in -> `EmsInputs`, `EmsOutputs` -> frames.
 
 use crate::plant_io::LOAD_MEAS;
-use crate::{CanFrame, frame, period_frames};
+use crate::{CanFrame, TxSchedule, put};
 use can_dbc::MessageMeta;
 use can_dbc::codec::{Decoded, Encoder};
-use can_dbc::e2e::{E2eReceiver, E2eSender, E2eStatus};
+use can_dbc::e2e::{E2eReceiver, E2eStatus};
 use ems_firmware::{
     Channel, EcsMode, EmsInputs, EmsOutputs, InputHealth, SheddableChannel, SspcState,
 };
@@ -235,7 +235,7 @@ fn apply(inp: &mut EmsInputs, dec: &Decoded) {
 
 /// Firmware outputs -> the EMS's frames, on the DBC schedule, E2E protected.
 pub struct EmsCanTx {
-    messages: Vec<(&'static MessageMeta, E2eSender)>,
+    schedule: TxSchedule,
 }
 
 impl Default for EmsCanTx {
@@ -260,42 +260,15 @@ fn dbc_state(s: ems_firmware::EmsState) -> f64 {
 impl EmsCanTx {
     /// Every periodic message the EMS sends.
     pub fn new() -> Self {
-        let messages = can_dbc::MESSAGES
-            .iter()
-            .filter(|m| m.sender == "EMS" && m.cycle_time_ms > 0)
-            .map(|m| (m, E2eSender::new(m.e2e_data_id)))
-            .collect();
-        Self { messages }
+        Self {
+            schedule: TxSchedule::new(|s| s == "EMS"),
+        }
     }
 
     /// Appends the frames due at board time `now_us` (frame `k` = `now_us / 1000`).
     pub fn frames_due(&mut self, now_us: u64, o: &EmsOutputs, out: &mut Vec<CanFrame>) {
-        let k = now_us / 1000;
-        for (meta, sender) in &mut self.messages {
-            if !k.is_multiple_of(period_frames(meta)) {
-                continue;
-            }
-            let Ok(mut enc) = Encoder::new(meta.id) else {
-                continue;
-            };
-            encode(&mut enc, meta.name, now_us, o);
-            if let Ok((data, n)) = enc.protected_payload(sender) {
-                out.push(frame(meta.id, &data[..n]));
-            }
-        }
-    }
-}
-
-fn put(enc: &mut Encoder, name: &str, v: f64) {
-    let meta = enc.meta();
-    if let Some(i) = meta.signal_index(name) {
-        let s = &meta.signals[i];
-        let v = if v.is_finite() {
-            v.clamp(s.min, s.max)
-        } else {
-            s.min
-        };
-        let _ = enc.set_index(i, v);
+        self.schedule
+            .frames_due(now_us / 1000, |enc, name| encode(enc, name, now_us, o), out);
     }
 }
 

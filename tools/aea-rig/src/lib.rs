@@ -36,6 +36,61 @@ pub(crate) fn period_frames(meta: &can_dbc::MessageMeta) -> u64 {
     u64::from(meta.cycle_time_ms)
 }
 
+/// The periodic messages one node sends, each with its alive counter: the DBC schedule.
+pub(crate) struct TxSchedule {
+    messages: Vec<(&'static can_dbc::MessageMeta, can_dbc::e2e::E2eSender)>,
+}
+
+impl TxSchedule {
+    /// Every periodic message whose sender passes `sender`.
+    pub(crate) fn new(sender: impl Fn(&str) -> bool) -> Self {
+        let messages = can_dbc::MESSAGES
+            .iter()
+            .filter(|m| sender(m.sender) && m.cycle_time_ms > 0)
+            .map(|m| (m, can_dbc::e2e::E2eSender::new(m.e2e_data_id)))
+            .collect();
+        Self { messages }
+    }
+
+    /// Appends the frames due at frame `k` (a message of period `p` ms is sent when
+    /// `k % p == 0`), each filled by `fill(encoder, message name)` and E2E protected.
+    pub(crate) fn frames_due(
+        &mut self,
+        k: u64,
+        mut fill: impl FnMut(&mut can_dbc::codec::Encoder, &str),
+        out: &mut Vec<CanFrame>,
+    ) {
+        for (meta, sender) in &mut self.messages {
+            if !k.is_multiple_of(period_frames(meta)) {
+                continue;
+            }
+            let Ok(mut enc) = can_dbc::codec::Encoder::new(meta.id) else {
+                continue;
+            };
+            fill(&mut enc, meta.name);
+            if let Ok((data, n)) = enc.protected_payload(sender) {
+                out.push(frame(meta.id, &data[..n]));
+            }
+        }
+    }
+}
+
+/// Sets a signal, saturating at the DBC range as a real sensor's (or a DAC's) output
+/// saturates; a non-finite value becomes the range's minimum.
+pub(crate) fn put(enc: &mut can_dbc::codec::Encoder, name: &str, v: f64) {
+    let meta = enc.meta();
+    if let Some(i) = meta.signal_index(name) {
+        let s = &meta.signals[i];
+        let v = if v.is_finite() {
+            v.clamp(s.min, s.max)
+        } else {
+            s.min
+        };
+        // In range by construction.
+        let _ = enc.set_index(i, v);
+    }
+}
+
 /// Frames between two exchanges of the lock-step rig: the greatest common divisor of
 /// the DBC's cycle times (10 ms), which is also the EMS's control period by default.
 /// Every periodic frame of the contract is due on a sync frame.

@@ -1,10 +1,9 @@
 //! The plant's side of the bus: the frames the on-board systems send, and the EMS
 //! commands they obey.
 
-use crate::{CanFrame, frame, period_frames};
-use can_dbc::MessageMeta;
+use crate::{CanFrame, TxSchedule, put};
 use can_dbc::codec::{Decoded, Encoder, message_by_name};
-use can_dbc::e2e::{E2eReceiver, E2eSender};
+use can_dbc::e2e::E2eReceiver;
 use plant_emulator::ports::{Commands, FlightPhase, Measurements, N_SHEDDABLE};
 
 /// Nodes of `aea.dbc` that the plant emulator plays.
@@ -30,52 +29,24 @@ pub struct PlantContext {
 
 /// The periodic frames of the plant's nodes, on the DBC schedule, E2E protected.
 pub struct PlantCanTx {
-    messages: Vec<(&'static MessageMeta, E2eSender)>,
+    schedule: TxSchedule,
     ctx: PlantContext,
 }
 
 impl PlantCanTx {
     /// All periodic messages whose sender is a plant node.
     pub fn new(ctx: PlantContext) -> Self {
-        let messages = can_dbc::MESSAGES
-            .iter()
-            .filter(|m| PLANT_NODES.contains(&m.sender) && m.cycle_time_ms > 0)
-            .map(|m| (m, E2eSender::new(m.e2e_data_id)))
-            .collect();
-        Self { messages, ctx }
-    }
-
-    /// Appends the frames due at plant frame `k` (a message of period `p` ms is sent
-    /// when `k % p == 0`), encoded from `m`.
-    pub fn frames_due(&mut self, k: u64, m: &Measurements, out: &mut Vec<CanFrame>) {
-        for (meta, sender) in &mut self.messages {
-            if !k.is_multiple_of(period_frames(meta)) {
-                continue;
-            }
-            let mut enc = match Encoder::new(meta.id) {
-                Ok(e) => e,
-                Err(_) => continue,
-            };
-            fill(&mut enc, meta.name, m, &self.ctx);
-            if let Ok((data, n)) = enc.protected_payload(sender) {
-                out.push(frame(meta.id, &data[..n]));
-            }
+        Self {
+            schedule: TxSchedule::new(|s| PLANT_NODES.contains(&s)),
+            ctx,
         }
     }
-}
 
-/// Sets a signal, saturating at the DBC range as a real sensor's output saturates.
-fn put(enc: &mut Encoder, name: &str, v: f64) {
-    let meta = enc.meta();
-    if let Some(i) = meta.signal_index(name) {
-        let s = &meta.signals[i];
-        let v = if v.is_finite() {
-            v.clamp(s.min, s.max)
-        } else {
-            s.min
-        };
-        // In range by construction; a signal whose range is empty stays 0.
-        let _ = enc.set_index(i, v);
+    /// Appends the frames due at plant frame `k`, encoded from `m`.
+    pub fn frames_due(&mut self, k: u64, m: &Measurements, out: &mut Vec<CanFrame>) {
+        let ctx = self.ctx;
+        self.schedule
+            .frames_due(k, |enc, name| fill(enc, name, m, &ctx), out);
     }
 }
 

@@ -198,9 +198,14 @@ impl<T: Payload> Publisher<T> {
                     }
                 });
         }
-        let publisher = builder
-            .create()
-            .map_err(|e| port_err("publisher", format!("{e:?}")))?;
+        let publisher = builder.create().map_err(|e| {
+            let hint = if T::QOS.max_publishers == 1 {
+                " (is another plant running on this --shm instance?)"
+            } else {
+                ""
+            };
+            port_err("publisher", format!("{e:?}{hint}"))
+        })?;
         let notifier = event
             .notifier_builder()
             .default_event_id(EventId::new(EVENT_SAMPLE))

@@ -122,7 +122,12 @@ fn second_plant_on_one_instance_is_refused() {
     let one = Rig::open(&inst, "plant").unwrap();
     let two = Rig::open(&inst, "plant2").unwrap();
     let _p = one.analog_publisher().unwrap();
-    assert!(two.analog_publisher().is_err());
+    match two.analog_publisher() {
+        Err(e @ aea_shm::OpenError::Port { .. }) => {
+            assert!(e.to_string().contains("another plant"), "{e}")
+        }
+        other => panic!("expected a refused publisher, got {other:?}"),
+    }
 }
 
 fn follower_loop(inst: String, node: u32, steps: u64) -> Vec<u64> {

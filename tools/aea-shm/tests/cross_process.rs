@@ -235,7 +235,10 @@ fn killed_follower_is_reported_and_the_next_run_starts_cleanly() {
         match err {
             LockstepError::PeerDied { peers } => {
                 assert!(
-                    peers.iter().any(|p| p.contains(&format!("{inst}/ems"))),
+                    // Named by our scan; or, if another iceoryx2 process on the machine cleaned
+                    // it up first, by the dead-notifier event of its channel.
+                    peers.iter().any(|p| p.contains(&format!("{inst}/ems"))
+                        || p.contains(&format!("{inst}/ack"))),
                     "{peers:?}"
                 );
             }
@@ -361,7 +364,9 @@ fn killed_leader_is_reported_to_the_follower() {
     match err {
         LockstepError::PeerDied { peers } => {
             assert!(
-                peers.iter().any(|p| p.contains(&format!("{inst}/plant"))),
+                // (or the dead-notifier event of the clock, see above)
+                peers.iter().any(|p| p.contains(&format!("{inst}/plant"))
+                    || p.contains(&format!("{inst}/clock"))),
                 "{peers:?}"
             );
         }

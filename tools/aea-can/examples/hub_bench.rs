@@ -7,12 +7,16 @@
 //! latency, one with `--bitrate 500000` for latency. With `--url` it measures
 //! an external server (an `aea hub`, or the real socketcand) instead.
 //!
-//! - throughput: one sender writes N 8-byte frames as fast as it can, every
-//!   receiver counts them; frames/s = N / (last receive - first send).
+//! - throughput: one sender writes N 8-byte frames as fast as it can, but at
+//!   most `--window` frames ahead of the slowest receiver (so that no
+//!   receiver's hub queue overflows: lossless throughput; `--window 0` blasts
+//!   and lets the hub drop for slow receivers); every receiver counts them;
+//!   frames/s = N / (last receive - first send).
 //! - latency: one frame per millisecond, send -> receive at another client,
 //!   p50/p99/max over the run (both clients on this machine, one clock).
 
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
 use std::time::{Duration, Instant};
 
 use aea_can::hub::{Hub, HubConfig};
@@ -23,6 +27,7 @@ struct Opts {
     frames: u64,
     receivers: usize,
     latency_frames: u64,
+    window: u64,
     url: Option<String>,
 }
 
@@ -31,6 +36,7 @@ fn parse() -> Opts {
         frames: 200_000,
         receivers: 1,
         latency_frames: 3000,
+        window: 8192,
         url: None,
     };
     let mut a = std::env::args().skip(1);
@@ -41,6 +47,7 @@ fn parse() -> Opts {
             "--receivers" => o.receivers = v.parse().unwrap_or(o.receivers),
             "--latency-frames" => o.latency_frames = v.parse().unwrap_or(o.latency_frames),
             "--url" => o.url = Some(v),
+            "--window" => o.window = v.parse().unwrap_or(o.window),
             _ => {
                 eprintln!("unknown option {k}");
                 std::process::exit(2);
@@ -84,28 +91,36 @@ fn settle(tx: &mut dyn CanBackend, rx: &mut dyn CanBackend) {
     while let Ok(Some(_)) = rx.recv_timeout(Duration::from_millis(200)) {}
 }
 
-fn throughput(url: &str, frames: u64, receivers: usize) {
+fn throughput(url: &str, frames: u64, receivers: usize, window: u64) {
     let mut tx = open(url);
     let mut rxs: Vec<Box<dyn CanBackend>> = (0..receivers).map(|_| open(url)).collect();
     for rx in rxs.iter_mut() {
         settle(tx.as_mut(), rx.as_mut());
     }
     let (done_tx, done_rx) = mpsc::channel();
+    let counts: Arc<Vec<AtomicU64>> = Arc::new((0..receivers).map(|_| AtomicU64::new(0)).collect());
     let start = Instant::now();
     let handles: Vec<_> = rxs
         .into_iter()
-        .map(|mut rx| {
+        .enumerate()
+        .map(|(k, mut rx)| {
             let done = done_tx.clone();
+            let counts = counts.clone();
             std::thread::spawn(move || {
                 let mut n = 0u64;
                 let mut in_order = true;
                 while n < frames {
                     match rx.recv_timeout(Duration::from_secs(5)) {
+                        // A late settle probe of another receiver.
+                        Ok(Some(f)) if f.frame.id() == CanId::Extended(0x1FFF_FFF0) => {}
                         Ok(Some(f)) => {
                             let seq =
                                 u64::from_le_bytes(f.frame.data().try_into().unwrap_or([0; 8]));
                             in_order &= seq == n;
                             n += 1;
+                            if n % 256 == 0 {
+                                counts[k].store(n, Ordering::Relaxed);
+                            }
                         }
                         _ => break,
                     }
@@ -115,6 +130,18 @@ fn throughput(url: &str, frames: u64, receivers: usize) {
         })
         .collect();
     for i in 0..frames {
+        if window > 0 {
+            while counts
+                .iter()
+                .map(|c| c.load(Ordering::Relaxed))
+                .min()
+                .unwrap_or(0)
+                + window
+                < i
+            {
+                std::thread::yield_now();
+            }
+        }
         let f = CanFrame::new(CanId::Standard(0x100), &i.to_le_bytes())
             .unwrap_or_else(|_| std::process::exit(1));
         if tx.send(&f).is_err() {
@@ -185,12 +212,12 @@ fn latency(url: &str, frames: u64, label: &str) {
 fn main() {
     let o = parse();
     if let Some(url) = &o.url {
-        throughput(url, o.frames, o.receivers);
+        throughput(url, o.frames, o.receivers, o.window);
         latency(url, o.latency_frames, url);
         return;
     }
     let hub = start_hub(None);
-    throughput(&hub.url(), o.frames, o.receivers);
+    throughput(&hub.url(), o.frames, o.receivers, o.window);
     latency(&hub.url(), o.latency_frames, "bitrate off");
     let stats = hub.shutdown();
     println!(

@@ -11,6 +11,25 @@
 //! each frame takes its worst-case stuffed transmission time, and the heads of
 //! the nodes' transmit FIFOs win arbitration by lowest identifier.
 //!
+//! Protocol, as socketcand (`src/state_raw.c`, `src/state_bcm.c`), with these differences:
+//! - A full client queue drops frames for that client and counts them
+//!   (socketcand drops the client); a bad command gets `< error ... >`
+//!   (socketcand logs a `send` syntax error and says nothing).
+//! - A client sending more than [`HubConfig::max_message_len`] bytes without
+//!   `>`, or [`HubConfig::max_garbage_run`] bytes outside any message, is told
+//!   why and disconnected; nobody else notices.
+//! - After the `< ok >` of `rawmode`, frames wait [`HubConfig::handshake_grace`]
+//!   in the client's queue, so python-can's one-`recv` handshake check sees
+//!   `< ok >` alone even on a busy bus.
+//! - BCM mode: `send`, `add`/`update`/`delete` (cyclic jobs, first frame one
+//!   interval after `add`; `add 0 0 ...` sends once, at once),
+//!   `subscribe` (interval = at most one frame per interval) and `unsubscribe`
+//!   are served; `filter`, `muxfilter`, `sendrtr`, `fdsend`, `controlmode`
+//!   and `isotpmode` are answered with `< error ... not supported ... >`.
+//! - Extensions: `< stats >` answers `< stats key=value ... >` (summary, then
+//!   one `< stats client ... >` per client); python-can ignores such lines.
+//! - Ids are range-checked (standard <= 0x7FF unless written with 8 digits).
+//!
 //! ```no_run
 //! use aea_can::hub::{Hub, HubConfig};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -118,7 +118,7 @@ fn throughput(url: &str, frames: u64, receivers: usize, window: u64) {
                                 u64::from_le_bytes(f.frame.data().try_into().unwrap_or([0; 8]));
                             in_order &= seq == n;
                             n += 1;
-                            if n % 256 == 0 {
+                            if n.is_multiple_of(256) {
                                 counts[k].store(n, Ordering::Relaxed);
                             }
                         }

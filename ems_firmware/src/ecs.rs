@@ -10,7 +10,9 @@
 //! - Raise one step when nothing is shed, the margin has held for
 //!   `ecs_raise_dwell_us`, the last restore is a restore dwell old, the last
 //!   change is `ecs_dwell_us` old; the predictive strategy also requires the
-//!   expected increase of the next mode to fit under the threshold.
+//!   expected increase of the next mode to fit under `threshold -
+//!   hysteresis` with its reserve, and a switch-on after it to stay within
+//!   `threshold + step_allowance`.
 //! - ECS group degraded: the command is frozen (no flags to respect).
 
 use crate::channels::EcsMode;
@@ -35,7 +37,8 @@ pub(crate) struct EcsContext<'a> {
     pub running_step_kw: f32,
     /// Overload, or loads shed without margin to restore them.
     pub pressure: bool,
-    /// Number of channels below full supply.
+    /// Number of channels below full supply that block a raise (paper: all;
+    /// predictive: those that draw, not idle channels the guard pre-faded).
     pub shed_count: u8,
     /// How long the restore margin has held (0 if it does not hold now).
     pub margin_held_us: u64,
@@ -133,10 +136,12 @@ impl EcsControl {
             let fits = match cfg.strategy {
                 Strategy::PaperThreshold => true,
                 Strategy::Predictive => {
-                    let increase = Self::expected_increase_kw(ctx, self.cmd, prev);
-                    let base = ctx.predicted_kw + ctx.pending_kw + increase;
-                    base + cfg.predictive.raise_reserve_kw <= cfg.threshold_kw - cfg.hysteresis_kw
-                        && base + ctx.running_step_kw
+                    // The raise itself fits under the restore level with a
+                    // reserve, and a switch-on after it stays within the
+                    // step allowance (the guard's own limit).
+                    let after = ctx.predicted_kw + Self::expected_increase_kw(ctx, self.cmd, prev);
+                    after + cfg.predictive.raise_reserve_kw <= cfg.threshold_kw - cfg.hysteresis_kw
+                        && after + ctx.pending_kw + ctx.running_step_kw
                             <= cfg.threshold_kw + cfg.predictive.step_allowance_kw
                 }
             };

@@ -156,6 +156,7 @@ impl Ems {
             shed_wanted,
             margin_held_us,
             restore_allowed,
+            ecs_at_full: self.ecs.command() == crate::EcsMode::Full,
         };
         let (pending_kw, running_step_kw, restore_possible, active_shed) = match cfg.strategy {
             Strategy::PaperThreshold => {
@@ -175,6 +176,13 @@ impl Ems {
         };
         let supply = self.shedder.supply();
         let shed_count = supply.shed_count();
+        // What keeps the EMS out of Monitoring and blocks an ECS raise: for the
+        // predictive strategy, idle channels pre-faded by the switch-on guard
+        // do not count (their system is off; the raise checks their step).
+        let blocking = match cfg.strategy {
+            Strategy::PaperThreshold => shed_count,
+            Strategy::Predictive => active_shed,
+        };
 
         // Stage 3: low-frequency action.
         let ecs_ctx = EcsContext {
@@ -187,7 +195,7 @@ impl Ems {
             pending_kw,
             running_step_kw,
             pressure: shed_wanted || (active_shed > 0 && !restore_possible),
-            shed_count,
+            shed_count: blocking,
             margin_held_us,
             last_restore: self.shedder.last_restore(),
             restore_allowed,
@@ -200,7 +208,7 @@ impl Ems {
             EmsState::HoldSafe
         } else if shed_wanted {
             EmsState::Shedding
-        } else if shed_count > 0 || ecs_mode > crate::EcsMode::Full {
+        } else if blocking > 0 || ecs_mode > crate::EcsMode::Full {
             if margin {
                 EmsState::Restoring
             } else {
@@ -691,6 +699,31 @@ mod tests {
         }
         assert_eq!(out.supply.get(S::IpsParting), SupplyFraction::FULL);
         assert_eq!(out.status.sspc_switchings, 3);
+    }
+
+    #[test]
+    fn predictive_raises_the_ecs_back_to_full_with_an_idle_system_pre_faded() {
+        let mut b = predictive();
+        let ips: Vec<S> = S::ALL.into_iter().filter(|s| s.is_ips()).collect();
+        run_with_idle_ips(&mut b, 88.0, 300, &ips);
+        assert_eq!(b.out.supply.get(S::IpsParting), SupplyFraction::HALF);
+        // An overload lowers the ECS ...
+        run_with_idle_ips(&mut b, 120.0, 1500, &ips);
+        assert!(b.out.ecs_mode > EcsMode::Full);
+        // ... and at 70 kW the loads that draw are restored and the ECS comes
+        // back to FULL although the idle IPS stays (partly) pre-faded: the
+        // raise checks its switch-on against threshold + step allowance.
+        b.inputs.ecs.power_kw = 40.0;
+        let out = run_with_idle_ips(&mut b, 70.0, 12_000, &ips);
+        assert_eq!(out.ecs_mode, EcsMode::Full);
+        assert_eq!(out.status.state, EmsState::Monitoring);
+        assert!(
+            ips.iter()
+                .any(|s| out.supply.get(*s) == SupplyFraction::HALF)
+        );
+        for s in [S::Ife, S::EquipFurn, S::IntLights] {
+            assert_eq!(out.supply.get(s), SupplyFraction::FULL);
+        }
     }
 
     #[test]

@@ -31,6 +31,9 @@ pub(crate) struct ShedContext<'a> {
     pub margin_held_us: u64,
     /// Restoring is allowed (all inputs healthy, generator on line).
     pub restore_allowed: bool,
+    /// The ECS command is FULL (idle channels are restored only then: the
+    /// ECS gets the headroom first).
+    pub ecs_at_full: bool,
 }
 
 /// Commands and timing of the seven sheddable channels.
@@ -215,12 +218,13 @@ impl Shedder {
                 .filter(|ch| ch.channel().card() == card)
             {
                 any = true;
-                if self.idle(ctx, ch) {
+                if self.idle(ctx, ch) || self.idle_at_floor(ctx, ch) {
+                    // Pre-faded or not, it switches on at its command.
                     let f = self.supply.get(ch).get();
                     let step = nominal_kw(ctx.cfg, ch) * f * f;
                     sum += step;
                     max = max.max(step);
-                } else if !self.idle_at_floor(ctx, ch) {
+                } else {
                     all_idle = false;
                 }
             }
@@ -270,11 +274,16 @@ impl Shedder {
         u8::try_from(n).unwrap_or(u8::MAX)
     }
 
-    /// Whether `ch` sits at its floor drawing nothing (off, or under 10 % of
-    /// its nominal power there): part of a system that is off.
+    /// Whether `ch` sits at a floor above 0 (IPS: 50 %) drawing nothing (off,
+    /// or under 10 % of its nominal power there): part of a system that is off.
     fn idle_at_floor(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> bool {
         let cmd = self.supply.get(ch);
-        if cmd > floor_of(ctx.cfg, ch) || !ctx.health.of_card(ch.channel().card()).is_ok() {
+        // At a floor of 0 (A, B, C) a channel draws nothing because it is
+        // off: that says nothing about its system.
+        if cmd > floor_of(ctx.cfg, ch)
+            || cmd.get() <= 0.05
+            || !ctx.health.of_card(ch.channel().card()).is_ok()
+        {
             return false;
         }
         let m = ctx.inputs.load(ch.channel());
@@ -401,11 +410,16 @@ impl Shedder {
         }
     }
 
-    /// The next restore of the predictive strategy within `headroom` (kW):
-    /// the last channel in priority order below full supply, back to full if
-    /// its estimated increase fits; `None` otherwise. Restores are whole: a
-    /// partial one would cost a switching per fraction step, and the ECS
-    /// reduction is what makes room.
+    /// The next restore of the predictive strategy within `headroom` (kW).
+    /// First the channels that draw, in reverse priority order: the first one
+    /// below full supply goes back to full if its estimated increase fits (a
+    /// drawing channel that does not fit stops the search: no lower-priority
+    /// load goes before it). Then, once the ECS is back at FULL, the idle ones
+    /// (their system is off: nothing is lost while they wait), in reverse
+    /// priority order, any that fits.
+    /// A restore must also leave the switch-on guard content, or it would be
+    /// undone at once. Restores are whole: a partial one would cost a
+    /// switching per fraction step, and the ECS reduction is what makes room.
     fn restore_plan(
         &self,
         ctx: &ShedContext<'_>,
@@ -416,26 +430,41 @@ impl Shedder {
             return None;
         }
         let cfg = ctx.cfg;
-        let ch = cfg.priority.iter().rev().find(|&ch| {
-            self.supply.get(ch) < SupplyFraction::FULL && (!check_dwell || self.dwell_ok(ctx, ch))
-        })?;
-        let cmd = self.supply.get(ch).get();
-        let full = if self.idle(ctx, ch) || self.idle_at_floor(ctx, ch) || cmd <= 0.05 {
-            nominal_kw(cfg, ch)
-        } else {
-            self.full_power_kw(ctx, ch).max(0.0)
+        let fits = |ch: SheddableChannel, idle: bool| -> bool {
+            let cmd = self.supply.get(ch).get();
+            let full = if idle || cmd <= 0.05 {
+                nominal_kw(cfg, ch)
+            } else {
+                self.full_power_kw(ctx, ch).max(0.0)
+            };
+            if full * (1.0 - cmd * cmd) > headroom {
+                return false;
+            }
+            let mut trial = self.clone();
+            trial.supply.set(ch, SupplyFraction::FULL);
+            !trial.guard_wanted(ctx)
         };
-        let increase = full * (1.0 - cmd * cmd);
-        if increase > headroom {
+        let below_full = |ch: &SheddableChannel| self.supply.get(*ch) < SupplyFraction::FULL;
+        let is_idle = |ch: SheddableChannel| self.idle(ctx, ch) || self.idle_at_floor(ctx, ch);
+        let dwell_ok = |ch: SheddableChannel| !check_dwell || self.dwell_ok(ctx, ch);
+        if let Some(ch) = cfg
+            .priority
+            .iter()
+            .rev()
+            .filter(below_full)
+            .find(|&ch| !is_idle(ch))
+        {
+            return (dwell_ok(ch) && fits(ch, false)).then_some((ch, 1.0));
+        }
+        if !ctx.ecs_at_full {
             return None;
         }
-        // Not if the switch-on guard would fade it again at once.
-        let mut trial = self.clone();
-        trial.supply.set(ch, SupplyFraction::FULL);
-        if trial.guard_wanted(ctx) {
-            return None;
-        }
-        Some((ch, 1.0))
+        cfg.priority
+            .iter()
+            .rev()
+            .filter(below_full)
+            .find(|&ch| dwell_ok(ch) && fits(ch, true))
+            .map(|ch| (ch, 1.0))
     }
 
     fn predictive_headroom_kw(&self, ctx: &ShedContext<'_>) -> f32 {

@@ -29,6 +29,7 @@ wall() {
 }
 
 KIMG=$("$HERE/setup.sh" | tail -n 1)
+wall "set-up done"
 
 echo "run-vm-tests: building the test binaries on the host"
 CONF_BIN=$(cd "$REPO" && cargo test -q -p aea-can --test conformance --no-run --message-format=json |
@@ -45,6 +46,7 @@ for line in sys.stdin:
 (cd "$REPO" && cargo build -q -p aea-can --example can_echo)
 ECHO_BIN=$CARGO_TARGET_DIR/debug/examples/can_echo
 [ -x "$CONF_BIN" ] && [ -x "$ECHO_BIN" ] || { echo "run-vm-tests: test binaries missing"; exit 1; }
+wall "binaries built"
 
 host_has_vcan() {
     modprobe vcan 2>/dev/null || true

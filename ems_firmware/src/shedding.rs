@@ -303,8 +303,8 @@ impl Shedder {
     ///    cross `threshold - target_margin` (a system that is off) or
     ///    `threshold + step_allowance` (one more channel of a running system);
     /// 3. else, once the margin has held for the restore dwell, restore one
-    ///    channel (reverse priority), as far as the headroom under
-    ///    `threshold - hysteresis` allows after the pending switch-ons.
+    ///    channel (drawing ones first, reverse priority), if it fits under
+    ///    `threshold - hysteresis` after the pending switch-ons.
     pub(crate) fn step_predictive(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog) {
         let cfg = ctx.cfg;
         let limit = cfg.threshold_kw - cfg.predictive.target_margin_kw;
@@ -316,7 +316,8 @@ impl Shedder {
             }
             return;
         }
-        if self.guard_wanted(ctx) {
+        let guard_can_act = cfg.priority.iter().any(|ch| self.idle(ctx, ch));
+        if guard_can_act && self.guard_wanted(ctx) {
             // Only a condition that holds: a transient (an actuator peak)
             // passes before any system switches on.
             let since_wanted = since(ctx.mono_us, self.guard_since.or(Some(ctx.mono_us)));

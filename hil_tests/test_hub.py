@@ -351,6 +351,7 @@ def test_bitrate_physics_spaces_frames_by_their_wire_time(start_hub):
     summary, _ = parse_stats(hub)
     assert summary["bitrate"] == str(bitrate)
     assert float(summary["bus_load_pct"]) > 0
+    assert float(summary["bus_load_peak_pct"]) >= float(summary["bus_load_pct"])
     assert float(summary["queue_delay_max_us"]) > wire_s * 1e6, "a burst queues for the bus"
     a.shutdown(), b.shutdown()
 

@@ -12,6 +12,9 @@ use super::session::{self, ClientShared, MODE_BCM, MODE_RAW, Out};
 use super::{BusFrame, HubConfig, HubStats, NodeId, Percentiles, Registry};
 use crate::frame::{CanFrame, CanId};
 
+/// Window of the peak bus load figure.
+const LOAD_WINDOW: Duration = Duration::from_secs(1);
+
 /// A recorder or monitor called with every frame in bus order.
 pub(crate) type Tap = Box<dyn FnMut(&BusFrame) + Send>;
 
@@ -88,6 +91,10 @@ pub(crate) struct Bus {
     frames: u64,
     data_bytes: u64,
     wire_bits: u64,
+    /// Start of the current 1 s bus-load window, and the bits finished in it.
+    window_start: Instant,
+    window_bits: u64,
+    peak_load_pct: f64,
     queue_hist: Histogram<u64>,
     latency_hist: Histogram<u64>,
     tap_drops: Arc<AtomicU64>,
@@ -163,6 +170,9 @@ impl Bus {
             frames: 0,
             data_bytes: 0,
             wire_bits: 0,
+            window_start: Instant::now(),
+            window_bits: 0,
+            peak_load_pct: 0.0,
             queue_hist: hist(),
             latency_hist: hist(),
             tap_drops,
@@ -353,6 +363,17 @@ impl Bus {
         self.frames += 1;
         self.data_bytes += p.frame.dlc() as u64;
         self.wire_bits += p.frame.worst_case_bits() as u64;
+        if let Some(rate) = self.bitrate {
+            // Bus load per 1 s window of bus time (ends of transmission).
+            while finish.saturating_duration_since(self.window_start) >= LOAD_WINDOW {
+                let load =
+                    100.0 * self.window_bits as f64 / rate as f64 / LOAD_WINDOW.as_secs_f64();
+                self.peak_load_pct = self.peak_load_pct.max(load);
+                self.window_bits = 0;
+                self.window_start += LOAD_WINDOW;
+            }
+            self.window_bits += p.frame.worst_case_bits() as u64;
+        }
         let now = Instant::now();
         let queue_delay = start.saturating_duration_since(p.arrived);
         let hub_latency = now.saturating_duration_since(p.arrived);
@@ -410,6 +431,12 @@ impl Bus {
                 } else {
                     0.0
                 }
+            }),
+            bus_load_peak_pct: self.bitrate.map(|b| {
+                // The window in progress counts over the time it has run (at least 100 ms).
+                let run = self.window_start.elapsed().max(Duration::from_millis(100));
+                let current = 100.0 * self.window_bits as f64 / b as f64 / run.as_secs_f64();
+                self.peak_load_pct.max(current.min(100.0))
             }),
             queue_delay: percentiles(&self.queue_hist),
             hub_latency: percentiles(&self.latency_hist),

@@ -197,6 +197,8 @@ pub struct HubStats {
     pub wire_bits: u64,
     /// Bus load in percent (bits on the wire / bit rate / uptime); with physics only.
     pub bus_load_pct: Option<f64>,
+    /// Highest bus load over a 1 s window of bus time, in percent; with physics only.
+    pub bus_load_peak_pct: Option<f64>,
     /// Time frames waited for the bus (physics), in microseconds.
     pub queue_delay: Percentiles,
     /// Hub latency (socket read to delivery), in microseconds.
@@ -218,13 +220,15 @@ impl HubStats {
     /// The stats as socketcand-style messages: one summary, one per client.
     pub fn protocol_lines(&self) -> Vec<String> {
         let mut v = vec![format!(
-            "< stats uptime_s={:.3} frames={} data_bytes={} wire_bits={} bitrate={} bus_load_pct={} queue_delay_p50_us={:.1} queue_delay_p99_us={:.1} queue_delay_max_us={:.1} hub_latency_p50_us={:.1} hub_latency_p99_us={:.1} max_pending={} clients={} drops={} tap_drops={} >",
+            "< stats uptime_s={:.3} frames={} data_bytes={} wire_bits={} bitrate={} bus_load_pct={} bus_load_peak_pct={} queue_delay_p50_us={:.1} queue_delay_p99_us={:.1} queue_delay_max_us={:.1} hub_latency_p50_us={:.1} hub_latency_p99_us={:.1} max_pending={} clients={} drops={} tap_drops={} >",
             self.uptime.as_secs_f64(),
             self.frames,
             self.data_bytes,
             self.wire_bits,
             self.bitrate.map_or("off".to_string(), |b| b.to_string()),
             self.bus_load_pct
+                .map_or("n/a".to_string(), |l| format!("{l:.2}")),
+            self.bus_load_peak_pct
                 .map_or("n/a".to_string(), |l| format!("{l:.2}")),
             self.queue_delay.p50_us,
             self.queue_delay.p99_us,
@@ -264,7 +268,8 @@ impl fmt::Display for HubStats {
         match (self.bitrate, self.bus_load_pct) {
             (Some(b), Some(l)) => writeln!(
                 f,
-                "bitrate {b} bit/s, bus load {l:.2} %, queueing delay p50 {:.1} us p99 {:.1} us max {:.1} us, max pending {}",
+                "bitrate {b} bit/s, bus load {l:.2} % (peak 1 s window {:.2} %), queueing delay p50 {:.1} us p99 {:.1} us max {:.1} us, max pending {}",
+                self.bus_load_peak_pct.unwrap_or(0.0),
                 self.queue_delay.p50_us,
                 self.queue_delay.p99_us,
                 self.queue_delay.max_us,

@@ -269,6 +269,8 @@ pub struct Plant {
     meas_version: u64,
     last_load_w: f64,
     last_cmd: Commands,
+    next_enable_s: f64,
+    l1_only: bool,
 }
 
 fn sspc_ratings(v_ref: f64) -> [f64; N_CHANNELS] {
@@ -340,6 +342,11 @@ impl Plant {
             meas_version: 0,
             last_load_w: 0.0,
             last_cmd: Commands::default(),
+            next_enable_s: 0.0,
+            l1_only: solver == Solver::Fixed
+                && [l.fcs, l.lgs, l.epgs, l.other]
+                    .iter()
+                    .all(|v| *v == Level::Level1),
         };
         p.init_states();
         p.en = Enabled::at(&p.enable, 0.0);
@@ -615,18 +622,10 @@ impl Plant {
         let f = self.frame;
         let mid = f.is_multiple_of(MID_FRAMES);
         let slow = f.is_multiple_of(SLOW_FRAMES);
-        let l2_fast = self.levels.fcs == Level::Level2
-            || self.levels.lgs == Level::Level2
-            || self.levels.epgs == Level::Level2;
-        let sample_env = self.solver == Solver::Ode23 || l2_fast || mid;
+        let sample_env = !self.l1_only || mid;
         // Fast path (no model due this frame at Level 1): nothing changes but time, unless the
         // commands or the enabled set do.
-        if !sample_env
-            && !slow
-            && self.levels.other == Level::Level1
-            && *cmd == self.last_cmd
-            && Enabled::at(&self.enable, t0) == self.en
-        {
+        if !sample_env && !slow && t0 < self.next_enable_s - 1e-9 && *cmd == self.last_cmd {
             self.frames_since_protect += 1;
             self.account_energy();
             self.frame += 1;
@@ -641,6 +640,18 @@ impl Plant {
             self.env = Env::from(&self.mp, Some(&self.env));
         }
         self.en = Enabled::at(&self.enable, t0);
+        let e = &self.enable;
+        self.next_enable_s = [
+            e.epgs_s,
+            e.other_s,
+            e.fcs_lgs_s,
+            e.ecs_s,
+            e.cabin_s,
+            e.ips_s,
+        ]
+        .into_iter()
+        .filter(|te| *te > t0 + 1e-9)
+        .fold(f64::INFINITY, f64::min);
         self.discrete(cmd, mid);
         match self.solver {
             Solver::Fixed => self.fixed_frame(mid, slow),

@@ -340,6 +340,7 @@ fn run_inner(
     let mut bins: Vec<[f64; 9]> = Vec::with_capacity(((end - test_start) / 0.1) as usize + 2);
     let mut bin_acc = [0.0f64; 9];
     let mut bin_n = 0u32;
+    let mut run_len = 0u32;
     let mut trace_countdown = 0u64;
     let mut last_version = u64::MAX;
     let mut last_b = [0.0f64; 9];
@@ -371,15 +372,23 @@ fn run_inner(
                 }
                 tdev = tdev.max((m.cabin.cabin_temp_c - m.cabin.temp_ref_c).abs());
                 pdev = pdev.max((m.cabin.pressure_mbar - m.cabin.pressure_setpoint_mbar).abs());
+                // flush the frames of the previous measurement into the 100 ms bin
+                let w = f64::from(run_len);
+                for k in 0..9 {
+                    bin_acc[k] += w * last_b[k];
+                }
+                run_len = 0;
                 last_b = breakdown_arr(&plant.breakdown());
             }
-            for k in 0..9 {
-                bin_acc[k] += last_b[k];
-            }
+            run_len += 1;
             bin_n += 1;
             if bin_n == 100 {
-                bins.push(bin_acc.map(|v| v / 100.0));
+                let w = f64::from(run_len);
+                bins.push(std::array::from_fn(|k| {
+                    (bin_acc[k] + w * last_b[k]) / 100.0
+                }));
                 bin_acc = [0.0; 9];
+                run_len = 0;
                 bin_n = 0;
             }
         }

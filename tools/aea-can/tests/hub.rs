@@ -208,3 +208,52 @@ fn start_and_open_errors_are_clear() {
         "{reply}"
     );
 }
+
+#[test]
+fn stuck_client_drops_alone_while_others_get_everything() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let hub = Hub::start(HubConfig {
+        listen: "127.0.0.1:0".parse().expect("addr"),
+        client_queue_len: 1024,
+        ..HubConfig::default()
+    })
+    .expect("hub");
+    let (mut tx, mut rx) = (open(&hub), open(&hub));
+    conformance::sync(tx.as_mut(), rx.as_mut());
+    // Handshakes, then never reads again.
+    let mut stuck = TcpStream::connect(hub.local_addr()).expect("connect");
+    stuck
+        .write_all(b"< open vcan0 >< rawmode >")
+        .expect("write");
+    std::thread::sleep(HubConfig::default().handshake_grace * 3);
+
+    let total = 50_000u64;
+    let got = Arc::new(AtomicU64::new(0));
+    let got_rx = got.clone();
+    let reader = std::thread::spawn(move || {
+        for n in 0..total {
+            let f = rx
+                .recv_timeout(Duration::from_secs(10))
+                .expect("recv")
+                .expect("a frame");
+            assert_eq!(f.frame.data(), n.to_le_bytes(), "lost or reordered");
+            got_rx.store(n + 1, Ordering::Relaxed);
+        }
+    });
+    for n in 0..total {
+        // At most 512 frames ahead of the live reader: its queue never
+        // overflows, however fast or slow this build is. The stuck one's does.
+        while got.load(Ordering::Relaxed) + 512 < n {
+            std::thread::yield_now();
+        }
+        tx.send(&frame(CanId::Standard(0x123), &n.to_le_bytes()))
+            .expect("send");
+    }
+    reader.join().expect("reader got everything");
+    let stats = hub.stats();
+    let stuck_stats: Vec<_> = stats.clients.iter().filter(|c| c.drops > 0).collect();
+    assert_eq!(stuck_stats.len(), 1, "{stats}");
+    assert!(stuck_stats[0].frames_to < total);
+    drop(stuck);
+}

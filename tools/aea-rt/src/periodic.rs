@@ -1,0 +1,320 @@
+//! Periodic frames on absolute deadlines, and the late-frame policy.
+//!
+//! Frame `j` has the deadline `epoch + j * period` on `CLOCK_MONOTONIC`; the loop
+//! sleeps to it with `clock_nanosleep(TIMER_ABSTIME)`, so a late frame never shifts
+//! the ones after it (no drift). Per frame it records the wake-up lateness (wake-up
+//! time minus deadline, only for frames that slept), the compute time (from the
+//! frame's start to [`Periodic::end`]), and whether the frame overran: a frame overruns
+//! when it ends after its deadline plus one period, i.e. when it ate into the next
+//! frame. The cause is told apart:
+//!
+//! - **compute**: the frame's compute time exceeded the compute budget (by default the
+//!   whole period);
+//! - **late wake-up**: the compute fitted its budget but the frame started late: the
+//!   OS or the hypervisor woke it late, or it is a catch-up frame in the backlog of
+//!   such a wake-up (a backlog inherits the cause of the overrun that started it).
+//!
+//! **Late-frame policy: catch up within a bound, beyond it skip and count.** When a
+//! frame's deadline has already passed at [`Periodic::wait`], the frame runs at once
+//! without sleeping (a catch-up frame) as long as the loop is fewer than
+//! [`PeriodicConfig::max_catchup_frames`] periods behind: a plant whose simulated time
+//! must stay locked to the wall clock gets every frame, late by at most the bound. If
+//! it is further behind, the deadlines in between are given up
+//! ([`FrameStats::frames_skipped`]) and the loop resumes on the next deadline of the
+//! original grid: the work is not dropped (the caller still runs its next frame), but
+//! from then on its frames run that many periods later than their grid position.
+//!
+//! ```no_run
+//! let mut frames = aea_rt::Periodic::new(aea_rt::PeriodicConfig::every_ns(1_000_000))?;
+//! let f = frames.wait();
+//! assert!(f.start_ns >= f.deadline_ns);
+//! frames.end(&f);
+//! # Ok::<(), aea_rt::PeriodicCreateError>(())
+//! ```
+
+use crate::accounting::{FrameStats, OverrunCause};
+use crate::os::{monotonic_ns, sleep_until_ns};
+
+/// Parameters of a periodic loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PeriodicConfig {
+    /// Frame period, ns.
+    pub period_ns: u64,
+    /// Compute time a frame may take, ns; a frame above it that overruns is a
+    /// compute-caused overrun.
+    pub compute_budget_ns: u64,
+    /// Catch-up bound: at most this many periods behind, late frames run back to back;
+    /// further behind, the deadlines in between are skipped and counted.
+    pub max_catchup_frames: u64,
+}
+
+impl PeriodicConfig {
+    /// Default catch-up bound, periods (10 ms at 1 ms frames).
+    pub const DEFAULT_MAX_CATCHUP_FRAMES: u64 = 10;
+
+    /// A loop of `period_ns` whose compute budget is the whole period.
+    pub const fn every_ns(period_ns: u64) -> Self {
+        Self {
+            period_ns,
+            compute_budget_ns: period_ns,
+            max_catchup_frames: Self::DEFAULT_MAX_CATCHUP_FRAMES,
+        }
+    }
+}
+
+/// Why a periodic loop could not be set up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeriodicCreateError {
+    /// The period is zero.
+    ZeroPeriod,
+    /// The compute budget is zero.
+    ZeroBudget,
+}
+
+impl std::fmt::Display for PeriodicCreateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::ZeroPeriod => f.write_str("period must be above 0 ns"),
+            Self::ZeroBudget => f.write_str("compute budget must be above 0 ns"),
+        }
+    }
+}
+
+impl std::error::Error for PeriodicCreateError {}
+
+/// One frame of the loop, from [`Periodic::wait`] to [`Periodic::end`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Frame {
+    /// Index on the deadline grid (0 = the first deadline).
+    pub index: u64,
+    /// The frame's deadline, `CLOCK_MONOTONIC` ns.
+    pub deadline_ns: u64,
+    /// When the frame started (woke, or began catching up), `CLOCK_MONOTONIC` ns.
+    pub start_ns: u64,
+    /// The frame slept to its deadline (false: a catch-up frame).
+    pub slept: bool,
+    /// Deadlines skipped just before this frame (late-frame policy).
+    pub skipped: u64,
+}
+
+impl Frame {
+    /// How late the frame started, ns.
+    pub fn lateness_ns(&self) -> u64 {
+        self.start_ns.saturating_sub(self.deadline_ns)
+    }
+}
+
+/// A periodic loop on absolute deadlines with its accounting.
+#[derive(Debug, Clone)]
+pub struct Periodic {
+    cfg: PeriodicConfig,
+    epoch_ns: u64,
+    next: u64,
+    backlog: Option<OverrunCause>,
+    stats: FrameStats,
+}
+
+impl Periodic {
+    /// A loop whose first deadline is one period from now.
+    pub fn new(cfg: PeriodicConfig) -> Result<Self, PeriodicCreateError> {
+        Self::starting_at(cfg, monotonic_ns() + cfg.period_ns)
+    }
+
+    /// A loop whose first deadline is `epoch_ns` (`CLOCK_MONOTONIC`).
+    pub fn starting_at(cfg: PeriodicConfig, epoch_ns: u64) -> Result<Self, PeriodicCreateError> {
+        if cfg.period_ns == 0 {
+            return Err(PeriodicCreateError::ZeroPeriod);
+        }
+        if cfg.compute_budget_ns == 0 {
+            return Err(PeriodicCreateError::ZeroBudget);
+        }
+        Ok(Self {
+            cfg,
+            epoch_ns,
+            next: 0,
+            backlog: None,
+            stats: FrameStats::new(),
+        })
+    }
+
+    /// The loop's parameters.
+    pub fn config(&self) -> &PeriodicConfig {
+        &self.cfg
+    }
+
+    /// The first deadline, `CLOCK_MONOTONIC` ns.
+    pub fn epoch_ns(&self) -> u64 {
+        self.epoch_ns
+    }
+
+    /// The figures so far.
+    pub fn stats(&self) -> &FrameStats {
+        &self.stats
+    }
+
+    /// Waits for the next frame's deadline (or, behind schedule, applies the late-frame
+    /// policy) and starts the frame. Allocation-free.
+    pub fn wait(&mut self) -> Frame {
+        let p = self.cfg.period_ns;
+        let mut deadline = self.epoch_ns + self.next * p;
+        let now = monotonic_ns();
+        let mut skipped = 0;
+        let (start, slept) = if now < deadline {
+            sleep_until_ns(deadline);
+            let woke = monotonic_ns();
+            let late = woke.saturating_sub(deadline);
+            self.stats.wakeup_lateness.record_ns(late);
+            if late > p {
+                self.stats.wakeups_over_period += 1;
+            }
+            (woke, true)
+        } else {
+            let behind = (now - deadline) / p;
+            if behind >= self.cfg.max_catchup_frames {
+                skipped = behind;
+                self.next += behind;
+                self.stats.frames_skipped += behind;
+                deadline = self.epoch_ns + self.next * p;
+            }
+            self.stats.frames_caught_up += 1;
+            (now, false)
+        };
+        let f = Frame {
+            index: self.next,
+            deadline_ns: deadline,
+            start_ns: start,
+            slept,
+            skipped,
+        };
+        self.next += 1;
+        f
+    }
+
+    /// Ends frame `f`: records its compute time and classifies an overrun. Returns the
+    /// overrun's cause, if the frame overran. Allocation-free.
+    pub fn end(&mut self, f: &Frame) -> Option<OverrunCause> {
+        self.end_at(f, monotonic_ns())
+    }
+
+    /// [`Self::end`] with the end time given (for tests and replays).
+    pub fn end_at(&mut self, f: &Frame, end_ns: u64) -> Option<OverrunCause> {
+        let compute = end_ns.saturating_sub(f.start_ns);
+        self.stats.compute.record_ns(compute);
+        self.stats.frames += 1;
+        if end_ns <= f.deadline_ns + self.cfg.period_ns {
+            self.backlog = None;
+            return None;
+        }
+        let cause = if compute > self.cfg.compute_budget_ns {
+            OverrunCause::Compute
+        } else if !f.slept {
+            self.backlog.unwrap_or(OverrunCause::LateWakeup)
+        } else {
+            OverrunCause::LateWakeup
+        };
+        match cause {
+            OverrunCause::Compute => self.stats.overruns_compute += 1,
+            OverrunCause::LateWakeup => self.stats.overruns_late_wakeup += 1,
+        }
+        self.backlog = Some(cause);
+        Some(cause)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    fn frame(index: u64, deadline: u64, start: u64, slept: bool) -> Frame {
+        Frame {
+            index,
+            deadline_ns: deadline,
+            start_ns: start,
+            slept,
+            skipped: 0,
+        }
+    }
+
+    #[test]
+    fn rejects_a_zero_period() {
+        assert_eq!(
+            Periodic::new(PeriodicConfig::every_ns(0)).unwrap_err(),
+            PeriodicCreateError::ZeroPeriod
+        );
+    }
+
+    #[test]
+    fn overruns_are_told_apart_by_cause() {
+        let mut p = Periodic::starting_at(PeriodicConfig::every_ns(MS), 0).unwrap();
+        // On time, short compute: no overrun.
+        assert_eq!(p.end_at(&frame(0, 0, 10_000, true), 60_000), None);
+        // Compute above the whole period: compute-caused.
+        assert_eq!(
+            p.end_at(&frame(1, MS, MS + 10_000, true), 3 * MS),
+            Some(OverrunCause::Compute)
+        );
+        // The catch-up frame after it inherits the cause.
+        assert_eq!(
+            p.end_at(&frame(2, 2 * MS, 3 * MS, false), 3 * MS + 50_000),
+            Some(OverrunCause::Compute)
+        );
+        // Back on time.
+        assert_eq!(
+            p.end_at(&frame(3, 3 * MS, 3 * MS + 60_000, false), 3 * MS + 100_000),
+            None
+        );
+        // Woke 1.5 ms late, short compute: late wake-up.
+        assert_eq!(
+            p.end_at(&frame(4, 4 * MS, 5 * MS + 500_000, true), 5 * MS + 550_000),
+            Some(OverrunCause::LateWakeup)
+        );
+        // Its backlog inherits the late wake-up.
+        assert_eq!(
+            p.end_at(&frame(5, 5 * MS, 5 * MS + 550_000, false), 6 * MS + 100_000),
+            Some(OverrunCause::LateWakeup)
+        );
+        let s = p.stats();
+        assert_eq!((s.overruns_compute, s.overruns_late_wakeup), (2, 2));
+        assert_eq!(s.frames, 6);
+    }
+
+    #[test]
+    fn a_real_loop_keeps_its_grid() {
+        let mut p = Periodic::new(PeriodicConfig::every_ns(MS)).unwrap();
+        let epoch = p.epoch_ns();
+        for j in 0..20 {
+            let f = p.wait();
+            assert_eq!(f.deadline_ns, epoch + j * MS);
+            assert!(f.start_ns >= f.deadline_ns);
+            p.end(&f);
+        }
+        assert_eq!(p.stats().frames, 20);
+    }
+
+    #[test]
+    fn far_behind_skips_and_counts() {
+        let cfg = PeriodicConfig {
+            max_catchup_frames: 3,
+            ..PeriodicConfig::every_ns(MS)
+        };
+        // The first deadline is 50 ms in the past: 50 periods behind.
+        let mut p = Periodic::starting_at(cfg, monotonic_ns() - 50 * MS).unwrap();
+        let f = p.wait();
+        assert!(!f.slept);
+        assert!(f.skipped >= 49, "{f:?}");
+        assert_eq!(p.stats().frames_skipped, f.skipped);
+        p.end(&f);
+    }
+
+    #[test]
+    fn a_little_behind_catches_up_without_skipping() {
+        let cfg = PeriodicConfig::every_ns(MS);
+        let mut p = Periodic::starting_at(cfg, monotonic_ns() - 2 * MS).unwrap();
+        let f = p.wait();
+        assert!(!f.slept && f.skipped == 0 && f.index == 0);
+        p.end(&f);
+        assert_eq!(p.stats().frames_caught_up, 1);
+    }
+}

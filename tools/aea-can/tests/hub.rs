@@ -257,3 +257,30 @@ fn stuck_client_drops_alone_while_others_get_everything() {
     assert!(stuck_stats[0].frames_to < total);
     drop(stuck);
 }
+
+#[test]
+fn final_stats_count_exactly_what_the_taps_saw_even_mid_stream() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let hub = hub(None);
+    let (mut tx, mut rx) = (open(&hub), open(&hub));
+    conformance::sync(tx.as_mut(), rx.as_mut());
+    let before = hub.stats().frames; // the sync probes, before the tap
+    let tapped = Arc::new(AtomicU64::new(0));
+    let t = tapped.clone();
+    hub.add_tap(move |_| {
+        t.fetch_add(1, Ordering::Relaxed);
+    });
+    let blaster = std::thread::spawn(move || {
+        let f = frame(CanId::Standard(0x10), &[1, 2, 3]);
+        while tx.send(&f).is_ok() {}
+    });
+    let drain =
+        std::thread::spawn(move || while rx.recv_timeout(Duration::from_secs(1)).is_ok() {});
+    std::thread::sleep(Duration::from_millis(200));
+    let stats = hub.shutdown();
+    assert!(stats.frames > 0);
+    assert_eq!(tapped.load(Ordering::Relaxed), stats.frames - before);
+    blaster.join().expect("blaster ends when the hub is gone");
+    drain.join().expect("drain ends");
+}

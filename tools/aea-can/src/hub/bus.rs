@@ -59,7 +59,9 @@ pub(crate) enum BusEvent {
     Cyclic(NodeId, CyclicOp),
     AddTap(Tap),
     Stats(mpsc::Sender<HubStats>),
-    Shutdown,
+    /// Stop; the final figures go back through the channel, so that they
+    /// count exactly the frames every tap saw.
+    Shutdown(mpsc::Sender<HubStats>),
 }
 
 struct Job {
@@ -237,7 +239,10 @@ impl Bus {
             BusEvent::Stats(reply) => {
                 let _ = reply.send(self.stats());
             }
-            BusEvent::Shutdown => return false,
+            BusEvent::Shutdown(reply) => {
+                let _ = reply.send(self.stats());
+                return false;
+            }
         }
         true
     }

@@ -430,7 +430,8 @@ impl Hub {
         bus::request_stats(&self.bus_tx, &self.shared.clients)
     }
 
-    /// Stops accepting, closes every client, and returns the final statistics.
+    /// Stops accepting, stops the bus, closes every client, and returns the
+    /// final statistics: `frames` is exactly the number of frames the taps saw.
     pub fn shutdown(mut self) -> HubStats {
         self.stop()
     }
@@ -439,7 +440,6 @@ impl Hub {
         if self.shared.shutdown.swap(true, Ordering::SeqCst) {
             return HubStats::default();
         }
-        let stats = self.stats();
         // Wake the acceptor.
         let mut wake = self.addr;
         if wake.ip().is_unspecified() {
@@ -449,11 +449,15 @@ impl Hub {
         if let Some(h) = self.acceptor.take() {
             let _ = h.join();
         }
-        let _ = self.bus_tx.send(BusEvent::Shutdown);
+        let (tx, rx) = mpsc::channel();
+        let _ = self.bus_tx.send(BusEvent::Shutdown(tx));
+        // Joined: every tap has seen its last frame and is dropped (flushed).
         if let Some(h) = self.bus.take() {
             let _ = h.join();
         }
+        let mut stats = rx.try_recv().unwrap_or_default();
         if let Ok(clients) = self.shared.clients.lock() {
+            stats.clients = clients.iter().map(|c| c.stats()).collect();
             for c in clients.iter() {
                 c.close();
             }

@@ -98,6 +98,45 @@ fn paper_no_ems_matches_table3() {
     }
 }
 
+/// Conformance over the levels: all Level 1 and all Level 2 meet Table 3 like the paper's mix.
+#[test]
+fn every_level_meets_table3() {
+    for level in [Level::Level1, Level::Level2] {
+        let mut scen = paper();
+        scen.levels = Levels::all(level);
+        let o = RunOptions {
+            init: Init::Trim,
+            trace_period_s: Some(1.0),
+            ..RunOptions::default()
+        };
+        let s = run_scenario(&scen, &mut NoEms, &o, None).unwrap().summary;
+        assert!(
+            (s.peak_power_kw - 158.0).abs() <= 5.0,
+            "{level:?}: peak {}",
+            s.peak_power_kw
+        );
+        for p in s.systems.iter().filter(|p| p.system != "epgs_loss") {
+            let e = (p.peak_kw - p.table3_peak_kw).abs() / p.table3_peak_kw;
+            assert!(
+                e <= 0.06,
+                "{level:?}: {} peak {} vs {}",
+                p.system,
+                p.peak_kw,
+                p.table3_peak_kw
+            );
+            if p.table3_continuous_kw > 0.0 {
+                let e = (p.continuous_kw - p.table3_continuous_kw).abs() / p.table3_continuous_kw;
+                assert!(
+                    e <= 0.05,
+                    "{level:?}: {} continuous {}",
+                    p.system,
+                    p.continuous_kw
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn trim_agrees_with_settle() {
     let settle = settle_run();

@@ -2,7 +2,7 @@
 //! step) and all Level 2 with the ode23 reference, on the paper scenario
 //! without EMS, plus the fixed-vs-ode23 agreement on total power.
 //!
-//! `cargo run --release -p plant_emulator --example bench [-- SCENARIO [UNTIL_S] [ODE_UNTIL_S]]`
+//! `cargo bench -p plant_emulator [-- SCENARIO [UNTIL_S] [ODE_UNTIL_S]]` (a `harness = false` bench)
 //! Defaults: scenarios/paper.toml, the whole test for the fixed-step runs, 40 s of test for ode23.
 
 use plant_emulator::engine::Solver;
@@ -11,12 +11,17 @@ use plant_emulator::run::{Init, RunOptions, run_scenario};
 use plant_emulator::scenario::{Level, Levels, Scenario};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().collect();
-    let path = args.get(1).map_or("scenarios/paper.toml", |s| s.as_str());
+    // `cargo bench` passes `--bench`: flags are ignored
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    let default = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml");
+    let path = args.first().map_or(default, |s| s.as_str());
     let base = Scenario::load(path)?;
-    let until: Option<f64> = args.get(2).map(|s| s.parse()).transpose()?;
+    let until: Option<f64> = args.get(1).map(|s| s.parse()).transpose()?;
     let ode_until: f64 = args
-        .get(3)
+        .get(2)
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(base.test_start_s() + 40.0);

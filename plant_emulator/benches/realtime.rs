@@ -71,6 +71,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "ode23: {} steps, {} rejected, {} evaluations",
         st[0], st[1], st[2]
     );
+    // accuracy against a tight-tolerance ode23 reference (RelTol 1e-7, AbsTol 1e-10)
+    let mut s2 = base.clone();
+    s2.levels = Levels::all(Level::Level2);
+    let o = RunOptions {
+        solver: Solver::Ode23,
+        init: Init::Trim,
+        until_s: Some(ode_until),
+        ode_tolerances: Some((1e-7, 1e-10)),
+        ..RunOptions::default()
+    };
+    let reference = run_scenario(&s2, &mut NoEms, &o, None)?;
+    let err = |r: &plant_emulator::run::RunResult| {
+        let (mut max, mut sum) = (0.0f64, 0.0);
+        for (a, b) in r.trace.iter().zip(&reference.trace) {
+            let e = (a[1] - b[1]).abs() / b[1].abs().max(1.0);
+            max = max.max(e);
+            sum += e;
+        }
+        (100.0 * max, 100.0 * sum / r.trace.len().max(1) as f64)
+    };
+    let o5 = RunOptions {
+        ode_tolerances: Some((1e-5, 1e-8)),
+        ..o
+    };
+    let ode5 = run_scenario(&s2, &mut NoEms, &o5, None)?;
+    show("all Level 2, ode23 1e-5 (short)", &ode5);
+    let (m5, a5) = err(&ode5);
+    println!("error of ode23 at RelTol 1e-5: max {m5:.4} % mean {a5:.5} %");
+    let (fm, fa) = err(&l2s);
+    let (om, oa) = err(&ode);
+    println!(
+        "error of total power vs ode23 at RelTol 1e-7 (0.1 s samples): fixed max {fm:.4} % mean {fa:.5} %; ode23 default max {om:.4} % mean {oa:.5} %"
+    );
     // agreement on the 0.1 s trace of total power
     let (a, b) = (&l2s.trace, &ode.trace);
     let n = a.len().min(b.len());

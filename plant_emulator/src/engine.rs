@@ -1101,6 +1101,12 @@ impl Plant {
         self.lay.n
     }
 
+    /// Sets the ode23 tolerances (defaults: MATLAB's RelTol 1e-3, AbsTol 1e-6).
+    pub fn set_ode_tolerances(&mut self, rel_tol: f64, abs_tol: f64) {
+        self.ode.rel_tol = rel_tol;
+        self.ode.abs_tol = abs_tol;
+    }
+
     /// The ode23 integrator's statistics (steps, rejected, evaluations).
     pub fn ode_stats(&self) -> (u64, u64, u64) {
         (self.ode.steps, self.ode.rejected, self.ode.evals)

@@ -46,6 +46,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Name of the controller for the summary (`"off"` for no EMS).
     pub ems_label: &'static str,
+    /// ode23 (RelTol, AbsTol) instead of MATLAB's defaults (1e-3, 1e-6).
+    pub ode_tolerances: Option<(f64, f64)>,
 }
 
 impl Default for RunOptions {
@@ -58,6 +60,7 @@ impl Default for RunOptions {
             compare_no_ems: false,
             progress: false,
             ems_label: "off",
+            ode_tolerances: None,
         }
     }
 }
@@ -310,6 +313,9 @@ fn run_inner(
     let start = Instant::now();
     let cpu0 = thread_cpu_s();
     let mut plant = Plant::with_solver(scen, opts.solver);
+    if let Some((rel, abs)) = opts.ode_tolerances {
+        plant.set_ode_tolerances(rel, abs);
+    }
     let test_start = plant.test_start_s();
     let end = opts
         .until_s

@@ -37,6 +37,8 @@ pub struct SocketcandBackend {
     out: String,
     readbuf: Box<[u8]>,
     closed: bool,
+    /// Messages read during the handshake and not consumed by it yet.
+    early: VecDeque<String>,
 }
 
 impl SocketcandBackend {
@@ -58,6 +60,7 @@ impl SocketcandBackend {
             out: String::with_capacity(64),
             readbuf: vec![0u8; 64 * 1024].into_boxed_slice(),
             closed: false,
+            early: VecDeque::new(),
         };
         me.expect(&addr, "< hi >")?;
         me.write_raw(&format!("< open {channel} >"))
@@ -66,13 +69,17 @@ impl SocketcandBackend {
         me.write_raw("< rawmode >")
             .map_err(|e| connect_err(into_io(e)))?;
         me.expect(&addr, "< ok >")?;
+        // Frames that came in the same read as the last `< ok >` are kept.
+        let early: Vec<String> = me.early.drain(..).collect();
+        for m in early {
+            me.absorb(&m);
+        }
         Ok(me)
     }
 
     fn expect(&mut self, addr: &str, expected: &str) -> Result<(), BackendOpenError> {
         let deadline = Instant::now() + HANDSHAKE_TIMEOUT;
-        let mut got: Option<String> = None;
-        let mut pending: VecDeque<String> = VecDeque::new();
+        let mut got: Option<String> = self.early.pop_front();
         while got.is_none() {
             let now = Instant::now();
             if now >= deadline {
@@ -102,12 +109,13 @@ impl SocketcandBackend {
                 }
             };
             let buf = &self.readbuf[..n];
+            let early = &mut self.early;
             self.splitter.push(buf, |p| {
                 if let Piece::Message(m) = p {
-                    pending.push_back(m);
+                    early.push_back(m);
                 }
             });
-            got = pending.pop_front();
+            got = self.early.pop_front();
         }
         match got {
             Some(m) if m == expected => Ok(()),
@@ -143,19 +151,26 @@ impl SocketcandBackend {
         let stats = &mut self.stats;
         let buf = &self.readbuf[..n];
         self.splitter.push(buf, |p| match p {
-            Piece::Message(m) => {
-                if let Some((frame, timestamp)) = protocol::parse_frame_message(&m) {
-                    stats.rx_frames += 1;
-                    inbox.push_back(RxFrame { frame, timestamp });
-                } else if m.starts_with("< error") {
-                    stats.peer_errors += 1;
-                } else {
-                    stats.other_messages += 1;
-                }
-            }
+            Piece::Message(m) => absorb(inbox, stats, &m),
             Piece::Garbage(_) | Piece::Overlong => stats.peer_errors += 1,
         });
         Ok(true)
+    }
+
+    fn absorb(&mut self, m: &str) {
+        absorb(&mut self.inbox, &mut self.stats, m);
+    }
+}
+
+/// Files one message from the server: a frame into the inbox, the rest counted.
+fn absorb(inbox: &mut VecDeque<RxFrame>, stats: &mut BackendStats, m: &str) {
+    if let Some((frame, timestamp)) = protocol::parse_frame_message(m) {
+        stats.rx_frames += 1;
+        inbox.push_back(RxFrame { frame, timestamp });
+    } else if m.starts_with("< error") {
+        stats.peer_errors += 1;
+    } else {
+        stats.other_messages += 1;
     }
 }
 

@@ -284,3 +284,38 @@ fn final_stats_count_exactly_what_the_taps_saw_even_mid_stream() {
     blaster.join().expect("blaster ends when the hub is gone");
     drain.join().expect("drain ends");
 }
+
+#[test]
+fn client_keeps_frames_glued_to_the_handshake() {
+    // A server with no handshake grace: the frame rides along with `< ok >`.
+    let l = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let port = l.local_addr().expect("addr").port();
+    let server = std::thread::spawn(move || {
+        let (mut s, _) = l.accept().expect("accept");
+        let mut buf = [0u8; 256];
+        s.write_all(b"< hi >").expect("hi");
+        let _ = s.read(&mut buf).expect("open");
+        s.write_all(b"< ok >").expect("ok");
+        let _ = s.read(&mut buf).expect("rawmode");
+        s.write_all(b"< ok >< frame 123 1.000001 AB >< frame 1ABCDEF0 2.000000  >")
+            .expect("ok + frames");
+        let _ = s.read(&mut buf);
+    });
+    let mut c = aea_can::SocketcandBackend::connect("127.0.0.1", port, "vcan0").expect("connect");
+    let a = c
+        .recv_timeout(Duration::from_secs(5))
+        .expect("recv")
+        .expect("frame 1");
+    assert_eq!(a.frame, frame(CanId::Standard(0x123), &[0xAB]));
+    assert_eq!(
+        a.timestamp,
+        SystemTime::UNIX_EPOCH + Duration::from_micros(1_000_001)
+    );
+    let b = c
+        .recv_timeout(Duration::from_secs(5))
+        .expect("recv")
+        .expect("frame 2");
+    assert_eq!(b.frame, frame(CanId::Extended(0x1ABC_DEF0), &[]));
+    drop(c);
+    server.join().expect("server");
+}

@@ -274,10 +274,15 @@ fn writer(shared: Arc<ClientShared>, mut stream: TcpStream, rx: Receiver<Out>) {
         if let Some((mode, reply, grace)) = switch {
             // The mode changes before the reply is on the wire: a frame sent
             // by anyone after the client saw its `< ok >` is delivered to it.
-            if shared.is_closed() {
+            let switched = shared
+                .mode
+                .fetch_update(Ordering::AcqRel, Ordering::Acquire, |m| {
+                    (m != MODE_CLOSED).then_some(mode)
+                })
+                .is_ok();
+            if !switched {
                 break 'outer;
             }
-            shared.mode.store(mode, Ordering::Release);
             if stream.write_all(reply.as_bytes()).is_err() {
                 break 'outer;
             }

@@ -139,3 +139,18 @@ def test_a_killed_child_stops_the_run_cleanly(aea_bin, tmp_path, victim):
         assert not os.path.exists(f"/proc/{p}") or open(f"/proc/{p}/stat").read().split()[2] == "Z", f"orphan {p}"
     stale = [f for f in os.listdir("/dev/shm") if f"run{proc.pid}" in f]
     assert stale == [], stale
+
+
+def test_run_equals_simulate(aea_bin, two_runs, tmp_path):
+    """The lock-step rig over the hub and iceoryx2 gives the trace of the in-process rig."""
+    a, _ = two_runs
+    r = subprocess.run(
+        [str(aea_bin), "simulate", "--init", "trim", "--until", UNTIL, "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    sim = (tmp_path / "trace.csv").read_bytes()
+    assert sim.count(b"\n") > 300
+    assert sim == (a / "trace.csv").read_bytes()

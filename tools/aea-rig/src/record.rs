@@ -96,3 +96,12 @@ impl<C: Controller, S: TraceSink> Controller for Recording<C, S> {
         }
     }
 }
+
+/// A borrowed controller behind a trait object, so [`Recording`] can wrap one.
+pub struct DynController<'a>(pub &'a mut dyn Controller);
+
+impl Controller for DynController<'_> {
+    fn on_frame(&mut self, frame: u64, t_s: f64, meas: &Measurements, cmd: &mut Commands) {
+        self.0.on_frame(frame, t_s, meas, cmd);
+    }
+}

@@ -154,3 +154,14 @@ pub fn write_row(w: &mut impl std::io::Write, row: &[f32]) -> std::io::Result<()
     }
     w.write_all(b"\n")
 }
+
+/// Writes a whole trace file: the header, then every row (each cut to the columns).
+pub fn write_csv(path: &std::path::Path, rows: &[Vec<f32>]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write_header(&mut w)?;
+    for r in rows {
+        write_row(&mut w, &r[..N_COLUMNS.min(r.len())])?;
+    }
+    w.flush()
+}

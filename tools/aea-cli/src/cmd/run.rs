@@ -49,6 +49,33 @@ pub struct Args {
     /// carry frames within the frame they are sent in (zero bus delay in simulated time).
     #[arg(long, default_value_t = 500_000)]
     pub bitrate: u32,
+    /// Real time: `SCHED_FIFO` priority of the plant's and the EMS's loops (0: the
+    /// normal scheduler).
+    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
+    pub rt_priority: u8,
+    /// Real time: the CPU the plant's loop is pinned to (default: the last CPU).
+    #[arg(long)]
+    pub plant_cpu: Option<usize>,
+    /// Real time: the CPU the EMS's loop is pinned to (default: CPU 0).
+    #[arg(long)]
+    pub ems_cpu: Option<usize>,
+    /// Real time: run `cyclictest` (Debian rt-tests) during the run, same 1 ms period,
+    /// one thread per CPU, as the machine's own limit (`timing.cyclictest_us`).
+    #[arg(long, value_enum, default_value_t = CyclictestArg::During)]
+    pub cyclictest: CyclictestArg,
+    /// Real time: cyclictest's priority (default: one above `--rt-priority`, so that
+    /// the loops' compute cannot show up as cyclictest latency; see docs/realtime.md).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub cyclictest_priority: Option<u8>,
+}
+
+/// Whether `aea run --mode realtime` measures the machine with cyclictest.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CyclictestArg {
+    /// Alongside the rig, for the whole run.
+    During,
+    /// Not at all.
+    Off,
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -210,6 +237,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         "can.log",
         "power.png",
         "cabin.png",
+        "ems.json",
+        "timing.png",
     ] {
         let _ = std::fs::remove_file(out.join(stale));
     }
@@ -295,6 +324,17 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if let Some(s) = &args.strategy {
         lockstep_args(&mut ems_args, &[("--strategy", s.clone())]);
     }
+    let cpus = aea_rt::os::available_cpus();
+    if !lockstep {
+        lockstep_args(
+            &mut ems_args,
+            &[
+                ("--out", out.display().to_string()),
+                ("--rt-priority", args.rt_priority.to_string()),
+                ("--cpu", args.ems_cpu.unwrap_or(0).to_string()),
+            ],
+        );
+    }
     let log = out.join("ems.log");
     let (mut ems, mut so) = Proc::spawn("ems", &ems_args, &log)?;
     ems.wait_ready(&mut so, "aea ems: ready", &log)?;
@@ -318,10 +358,42 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if let Some(u) = args.until {
         lockstep_args(&mut plant_args, &[("--until", u.to_string())]);
     }
+    if !lockstep {
+        lockstep_args(
+            &mut plant_args,
+            &[
+                ("--rt-priority", args.rt_priority.to_string()),
+                (
+                    "--cpu",
+                    args.plant_cpu.unwrap_or(cpus.saturating_sub(1)).to_string(),
+                ),
+            ],
+        );
+    }
     let log = out.join("plant.log");
     let (mut plant, mut so) = Proc::spawn("plant", &plant_args, &log)?;
     plant.wait_ready(&mut so, "aea plant: ready", &log)?;
     let _ = telemetry.wait_for_publisher(Duration::from_secs(5));
+    // The machine's own limit, measured alongside the rig.
+    let ct_priority = args
+        .cyclictest_priority
+        .unwrap_or(args.rt_priority.saturating_add(1).clamp(1, 99));
+    let cyclictest = if !lockstep && args.cyclictest == CyclictestArg::During {
+        match aea_rt::cyclictest::Cyclictest::spawn(&aea_rt::cyclictest::CyclictestConfig {
+            interval_us: 1000,
+            priority: ct_priority,
+            duration_s: None,
+            histogram_us: 20_000,
+        }) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                eprintln!("aea run: warning: {e}; timing.cyclictest_us will be null");
+                None
+            }
+        }
+    } else {
+        None
+    };
 
     let recorder = {
         let (live, stop, rows) = (live.clone(), stop_recorder.clone(), rows.clone());
@@ -400,6 +472,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(20));
     };
     eprintln!();
+    let cyclictest = cyclictest.map(|c| c.finish().map_err(|e| e.to_string()));
+    if let Some(Err(e)) = &cyclictest {
+        eprintln!("aea run: warning: {e}; timing.cyclictest_us will be null");
+    }
     stop_recorder.store(true, Ordering::SeqCst);
     if plant_status.is_none() {
         plant.signal(libc::SIGTERM);
@@ -447,7 +523,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
 
     // 5. The trace, the baseline, the report.
     let rows = std::mem::take(&mut *rows.lock().map_err(|_| failed("trace lock poisoned"))?);
-    write_trace(&out.join("trace.csv"), &rows)?;
+    let trace_path = out.join("trace.csv");
+    trace::write_csv(&trace_path, &rows)
+        .map_err(|e| failed(format!("{}: {e}", trace_path.display())))?;
     let plant_json = read_json(&out.join("plant.json"))?;
     let hub_json = match &client_report {
         None => Some(read_json(&out.join("hub.json"))?),
@@ -459,6 +537,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         }
     };
     let (base_stats, base_rows) = baseline(&scen, args.init, args.until)?;
+    let timing = if lockstep {
+        json!({"note": "lock-step: processes advance on the iceoryx2 clock; wall-clock deadlines do not apply"})
+    } else {
+        let ems_json = read_json(&out.join("ems.json")).ok();
+        let ct = match &cyclictest {
+            Some(Ok(r)) => Some(r),
+            _ => None,
+        };
+        timing_json(&plant_json, ems_json.as_ref(), ct, ct_priority)
+    };
     let summary = summarise(
         &scen,
         args,
@@ -469,6 +557,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         &base_rows,
         recorded,
         wall.elapsed().as_secs_f64(),
+        timing,
     );
     std::fs::write(
         out.join("summary.json"),
@@ -484,17 +573,6 @@ fn read_json(path: &Path) -> Result<Value, CliError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| failed(format!("{}: {e}", path.display())))?;
     serde_json::from_str(&text).map_err(|e| failed(format!("{}: {e}", path.display())))
-}
-
-fn write_trace(path: &Path, rows: &[Vec<f32>]) -> Result<(), CliError> {
-    let f = std::fs::File::create(path).map_err(|e| failed(format!("{}: {e}", path.display())))?;
-    let mut w = std::io::BufWriter::new(f);
-    let io = |e: std::io::Error| failed(format!("{}: {e}", path.display()));
-    trace::write_header(&mut w).map_err(io)?;
-    for r in rows {
-        trace::write_row(&mut w, &r[..COLUMNS.len().min(r.len())]).map_err(io)?;
-    }
-    w.flush().map_err(io)
 }
 
 /// The same scenario without EMS, in-process: the baseline of `peak_power_no_ems_kw` and
@@ -537,6 +615,7 @@ fn summarise(
     base_rows: &[Vec<f32>],
     recorded_records: u64,
     wall_s: f64,
+    timing: Value,
 ) -> Value {
     let st = &plant["stats"];
     let peak = st["peak_power_kw"].as_f64().unwrap_or(f64::NAN);
@@ -571,11 +650,7 @@ fn summarise(
         "wall_s": wall_s,
         "test_start_s": from,
         "test_end_s": args.until.unwrap_or(scen.timing.end_s).min(scen.timing.end_s),
-        "timing": if args.mode == Mode::Lockstep {
-            json!({"note": "lock-step: processes advance on the iceoryx2 clock; wall-clock deadlines do not apply"})
-        } else {
-            json!({})
-        },
+        "timing": timing,
         "recorder": {
             "telemetry_records_sent": plant["telemetry_records"],
             "telemetry_records_recorded": recorded_records,
@@ -590,6 +665,85 @@ fn summarise(
             "ems_frames_missing": plant["ems_frames_missing"],
             "watchdog_trips": plant["watchdog_trips"],
         },
+    })
+}
+
+/// A process's loop figures without its raw histograms.
+fn without_hist(v: &Value) -> Value {
+    let mut v = v.clone();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("hist");
+    }
+    v
+}
+
+fn merged(parts: &[Option<&Value>], key: &str) -> aea_rt::LatencyHist {
+    let mut h = aea_rt::LatencyHist::new();
+    for p in parts.iter().flatten() {
+        h.add(&aea_rt::LatencyHist::from_pairs(&p["hist"][key]));
+    }
+    h
+}
+
+fn ratio(a: f64, b: f64) -> Value {
+    if a.is_finite() && b.is_finite() && b > 0.0 {
+        json!(((a / b) * 100.0).round() / 100.0)
+    } else {
+        Value::Null
+    }
+}
+
+/// The `timing` object of a real-time run: both loops' figures merged (overruns summed,
+/// histograms added), the plant's reaction measurement, cyclictest's distribution from
+/// the same run, and our wake-up lateness against it.
+fn timing_json(
+    plant: &Value,
+    ems: Option<&Value>,
+    ct: Option<&aea_rt::cyclictest::CyclictestResult>,
+    ct_priority: u8,
+) -> Value {
+    let p = plant.get("timing").filter(|v| !v.is_null());
+    let e = ems.and_then(|v| v.get("timing")).filter(|v| !v.is_null());
+    let count = |k: &str| {
+        [p, e]
+            .iter()
+            .flatten()
+            .map(|v| v[k].as_u64().unwrap_or(0))
+            .sum::<u64>()
+    };
+    let late = merged(&[p, e], "wakeup_lateness_ns");
+    let compute = merged(&[p, e], "compute_ns");
+    let compute_cpu = merged(&[p, e], "compute_cpu_ns");
+    let reaction = p.map(|v| &v["reaction"]);
+    let ours = late.dist();
+    let ct_dist = ct.map(|c| c.hist.dist());
+    json!({
+        "period_us": 1000,
+        "overruns_compute": count("overruns_compute"),
+        "overruns_late_wakeup": count("overruns_late_wakeup"),
+        "frames": count("frames"),
+        "frames_caught_up": count("frames_caught_up"),
+        "frames_skipped": count("frames_skipped"),
+        "overruns_preempted": count("overruns_preempted"),
+        "compute_us": compute.dist().to_json(),
+        "compute_cpu_us": compute_cpu.dist().to_json(),
+        "wakeup_lateness_us": ours.to_json(),
+        "reaction_us": reaction.map_or(Value::Null, |r| r["reaction_us"].clone()),
+        "reaction_shed_us": reaction.map_or(Value::Null, |r| r["reaction_shed_us"].clone()),
+        "cyclictest_us": ct_dist.map_or(Value::Null, |d| d.to_json()),
+        "wakeup_lateness_vs_cyclictest": ct_dist.map_or(Value::Null, |d| json!({
+            "p99_ratio": ratio(ours.p99_us, d.p99_us),
+            "p999_ratio": ratio(ours.p999_us, d.p999_us),
+        })),
+        "cyclictest": ct.map_or(Value::Null, |c| json!({
+            "command": c.command,
+            "priority": ct_priority,
+            "threads": c.threads,
+            "overflows": c.overflows,
+        })),
+        "plant": p.map_or(Value::Null, without_hist),
+        "ems": e.map_or(Value::Null, without_hist),
+        "reaction": reaction.map_or(Value::Null, without_hist),
     })
 }
 
@@ -674,6 +828,30 @@ fn print_summary(out: &Path, s: &Value) {
         f("realtime_factor"),
         f("wall_s")
     );
+    let t = &s["timing"];
+    if t["compute_us"].is_object() {
+        let d = |v: &Value| {
+            format!(
+                "p50 {} p99 {} p99.9 {} p99.99 {} max {}",
+                v["p50"], v["p99"], v["p999"], v["p9999"], v["max"]
+            )
+        };
+        println!(
+            "  overruns            {} by compute, {} by late wake-up (of {} frames)",
+            t["overruns_compute"], t["overruns_late_wakeup"], t["frames"]
+        );
+        println!("  wake-up lateness us {}", d(&t["wakeup_lateness_us"]));
+        println!("  cyclictest us       {}", d(&t["cyclictest_us"]));
+        println!("  compute us (wall)   {}", d(&t["compute_us"]));
+        println!("  compute us (CPU)    {}", d(&t["compute_cpu_us"]));
+        println!("  reaction us         {}", d(&t["reaction_us"]));
+        println!("  reaction (shed) us  {}", d(&t["reaction_shed_us"]));
+        println!(
+            "  lateness / cyclictest p99 {} p99.9 {}",
+            t["wakeup_lateness_vs_cyclictest"]["p99_ratio"],
+            t["wakeup_lateness_vs_cyclictest"]["p999_ratio"]
+        );
+    }
     println!(
         "  recorder            {} of {} telemetry records, {} of {} CAN frames",
         s["recorder"]["telemetry_records_recorded"],

@@ -6,6 +6,8 @@ use crate::cmd::node::load_scenario;
 use crate::error::CliError;
 use aea_rig::inproc::{EmsNode, InProcessRig, firmware_config};
 use aea_rig::plant_io::PlantContext;
+use aea_rig::record::{DynController, MemorySink, Recording};
+use aea_rig::summary::FrameStats;
 use plant_emulator::engine::Solver;
 use plant_emulator::ports::{Controller, NoEms};
 use plant_emulator::run::{Init, RunError, RunOptions, run_scenario};
@@ -72,6 +74,9 @@ pub struct Args {
     /// Output directory (default `runs/<scenario>/`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Override the scenario's EMS strategy: `paper` or `predictive`.
+    #[arg(long)]
+    pub strategy: Option<String>,
 }
 
 /// Runs `aea simulate`.
@@ -114,7 +119,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let ctrl: &mut dyn Controller = match args.ems {
         EmsArg::Off => &mut no_ems,
         EmsArg::On => {
-            let cfg = firmware_config(&scen.ems, None)
+            let cfg = firmware_config(&scen.ems, args.strategy.as_deref())
                 .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;
             let node = EmsNode::new(cfg, EmsNode::DEFAULT_CONTROL_PERIOD_US)
                 .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;
@@ -128,10 +133,23 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             &mut rig
         }
     };
-    let res = run_scenario(&scen, ctrl, &opts, Some(&out)).map_err(|e| match e {
+    // The rig's trace (the columns `aea run` records from the iceoryx2 telemetry), so that
+    // a lock-step run and this in-process run can be compared file to file.
+    let every =
+        ((scen.timing.trace_period_s / plant_emulator::engine::FRAME_S).round() as u64).max(1);
+    let mut rec = Recording::new(
+        DynController(ctrl),
+        MemorySink::default(),
+        FrameStats::new(scen.test_start_s(), scen.ems.threshold_kw),
+        every,
+    );
+    let res = run_scenario(&scen, &mut rec, &opts, Some(&out)).map_err(|e| match e {
         RunError::Until(_) => CliError::bad_input(e.to_string()),
         other => CliError::Failed(anyhow::anyhow!(other)),
     })?;
+    let trace_path = out.join("trace.csv");
+    aea_rig::trace::write_csv(&trace_path, &rec.sink.0)
+        .map_err(|e| CliError::Failed(anyhow::anyhow!("{}: {e}", trace_path.display())))?;
     let s = &res.summary;
     let cross = s
         .first_threshold_crossing_s

@@ -84,8 +84,14 @@ fn bounds(p: &Panel) -> (f64, f64, f64, f64) {
     if let Some((_, v)) = p.hline {
         y = (y.0.min(v), y.1.max(v));
     }
-    let pad = ((y.1 - y.0) * 0.08).max(1e-3);
-    (x.0, x.1.max(x.0 + 1e-3), y.0 - pad, y.1 + pad)
+    // Head room above the data for the legend, which sits in the upper right corner.
+    let span = (y.1 - y.0).max(1e-3);
+    (
+        x.0,
+        x.1.max(x.0 + 1e-3),
+        y.0 - 0.05 * span,
+        y.1 + 0.45 * span,
+    )
 }
 
 fn draw_panel(

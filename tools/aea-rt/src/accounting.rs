@@ -173,10 +173,11 @@ impl LatencyHist {
 /// Why a frame overran (ended after its deadline plus one period).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OverrunCause {
-    /// Its compute time exceeded the compute budget.
+    /// Its compute (the CPU time the thread used in the frame) exceeded the budget.
     Compute,
-    /// Its compute fitted the budget but it started late: the OS (or the hypervisor)
-    /// woke it late, or it inherited the backlog of a late wake-up.
+    /// Its compute fitted the budget but the OS (or the hypervisor) made it late: it
+    /// woke late, it was preempted or its vCPU stolen during the frame, or it
+    /// inherited the backlog of such a frame.
     LateWakeup,
 }
 
@@ -187,12 +188,19 @@ pub struct FrameStats {
     pub frames: u64,
     /// Wake-up lateness of frames that slept (wake-up time minus deadline), ns.
     pub wakeup_lateness: LatencyHist,
-    /// Compute time of every frame (start of its work to its end), ns.
+    /// Compute time of every frame, wall clock (start of its work to its end), ns:
+    /// includes any time the OS or the hypervisor took the CPU away mid-frame.
     pub compute: LatencyHist,
+    /// CPU time of every frame (`CLOCK_THREAD_CPUTIME_ID`), ns: our code's own cost.
+    pub compute_cpu: LatencyHist,
     /// Overruns caused by compute (compute above budget).
     pub overruns_compute: u64,
-    /// Overruns caused by a late start (late wake-up, or its backlog).
+    /// Overruns caused by the OS: a late start (late wake-up, or its backlog), or a
+    /// frame stretched by preemption while its own CPU time fitted the budget.
     pub overruns_late_wakeup: u64,
+    /// Of [`Self::overruns_late_wakeup`]: frames that woke on time (within one period)
+    /// but whose wall-clock compute exceeded the budget while their CPU time did not.
+    pub overruns_preempted: u64,
     /// Frames run late without sleeping, to catch up within the bound.
     pub frames_caught_up: u64,
     /// Deadlines given up because the loop was behind by more than the bound.
@@ -219,13 +227,16 @@ impl FrameStats {
             "frames": self.frames,
             "overruns_compute": self.overruns_compute,
             "overruns_late_wakeup": self.overruns_late_wakeup,
+            "overruns_preempted": self.overruns_preempted,
             "frames_caught_up": self.frames_caught_up,
             "frames_skipped": self.frames_skipped,
             "wakeups_over_period": self.wakeups_over_period,
             "compute_us": self.compute.dist().to_json(),
+            "compute_cpu_us": self.compute_cpu.dist().to_json(),
             "wakeup_lateness_us": self.wakeup_lateness.dist().to_json(),
             "hist": {
                 "compute_ns": self.compute.to_pairs(),
+                "compute_cpu_ns": self.compute_cpu.to_pairs(),
                 "wakeup_lateness_ns": self.wakeup_lateness.to_pairs(),
             },
         })

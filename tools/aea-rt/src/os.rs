@@ -143,6 +143,34 @@ pub fn apply(cfg: &RtConfig) -> RtSetup {
     s
 }
 
+/// Puts every thread of process `pid` under `SCHED_FIFO` at `priority` (threads it
+/// creates later inherit it from their creator). For a helper process on a real-time
+/// path, such as the userspace CAN segment between the plant and the EMS, so that
+/// ordinary load (a compiler, a test runner) cannot starve it. Returns the number of
+/// threads raised.
+pub fn set_fifo_all_threads(pid: u32, priority: u8) -> Result<usize, String> {
+    let dir = format!("/proc/{pid}/task");
+    let tasks = std::fs::read_dir(&dir).map_err(|e| format!("{dir}: {e}"))?;
+    let param = libc::sched_param {
+        sched_priority: i32::from(priority.clamp(1, 99)),
+    };
+    let mut n = 0;
+    for t in tasks.flatten() {
+        let Some(tid) = t.file_name().to_str().and_then(|s| s.parse::<i32>().ok()) else {
+            continue;
+        };
+        // SAFETY: `param` is a valid sched_param that outlives the call; `tid` is a
+        // thread id read from /proc (a thread that has exited makes the call fail).
+        let rc = unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) };
+        if rc == 0 {
+            n += 1;
+        } else {
+            return Err(format!("thread {tid}: {}", errno_text()));
+        }
+    }
+    Ok(n)
+}
+
 /// Number of CPUs online.
 pub fn available_cpus() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -159,6 +187,21 @@ pub fn monotonic_ns() -> u64 {
     // SAFETY: `ts` is a valid timespec for clock_gettime to write.
     unsafe {
         libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
+    }
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// CPU time of the calling thread, ns (`CLOCK_THREAD_CPUTIME_ID`): what the thread
+/// actually ran, without the time the OS or the hypervisor took the CPU away.
+#[inline]
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid timespec for clock_gettime to write.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts);
     }
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }

@@ -8,11 +8,15 @@
 //! when it ends after its deadline plus one period, i.e. when it ate into the next
 //! frame. The cause is told apart:
 //!
-//! - **compute**: the frame's compute time exceeded the compute budget (by default the
-//!   whole period);
-//! - **late wake-up**: the compute fitted its budget but the frame started late: the
-//!   OS or the hypervisor woke it late, or it is a catch-up frame in the backlog of
-//!   such a wake-up (a backlog inherits the cause of the overrun that started it).
+//! - **compute**: the frame's compute exceeded the compute budget (by default the
+//!   whole period). Compute is judged by the CPU time the thread used in the frame
+//!   (`CLOCK_THREAD_CPUTIME_ID`), so time the OS or the hypervisor took the CPU away
+//!   mid-frame is not blamed on our code; the wall-clock compute time is recorded too;
+//! - **late wake-up** (the OS's doing): the compute fitted its budget but the frame
+//!   started late (the OS or the hypervisor woke it late), or it was stretched by
+//!   preemption / a stolen vCPU ([`FrameStats::overruns_preempted`]), or it is a
+//!   catch-up frame in the backlog of such a frame (a backlog inherits the cause of
+//!   the overrun that started it).
 //!
 //! **Late-frame policy: catch up within a bound, beyond it skip and count.** When a
 //! frame's deadline has already passed at [`Periodic::wait`], the frame runs at once
@@ -91,6 +95,8 @@ pub struct Frame {
     pub deadline_ns: u64,
     /// When the frame started (woke, or began catching up), `CLOCK_MONOTONIC` ns.
     pub start_ns: u64,
+    /// The thread's CPU time at the start, ns.
+    pub start_cpu_ns: u64,
     /// The frame slept to its deadline (false: a catch-up frame).
     pub slept: bool,
     /// Deadlines skipped just before this frame (late-frame policy).
@@ -183,6 +189,7 @@ impl Periodic {
             index: self.next,
             deadline_ns: deadline,
             start_ns: start,
+            start_cpu_ns: crate::os::thread_cpu_ns(),
             slept,
             skipped,
         };
@@ -193,23 +200,33 @@ impl Periodic {
     /// Ends frame `f`: records its compute time and classifies an overrun. Returns the
     /// overrun's cause, if the frame overran. Allocation-free.
     pub fn end(&mut self, f: &Frame) -> Option<OverrunCause> {
-        self.end_at(f, monotonic_ns())
+        let cpu = crate::os::thread_cpu_ns();
+        self.end_at(f, monotonic_ns(), cpu)
     }
 
-    /// [`Self::end`] with the end time given (for tests and replays).
-    pub fn end_at(&mut self, f: &Frame, end_ns: u64) -> Option<OverrunCause> {
+    /// [`Self::end`] with the end time and the thread's CPU time given (for tests and
+    /// replays).
+    pub fn end_at(&mut self, f: &Frame, end_ns: u64, end_cpu_ns: u64) -> Option<OverrunCause> {
         let compute = end_ns.saturating_sub(f.start_ns);
+        let cpu = end_cpu_ns
+            .saturating_sub(f.start_cpu_ns)
+            .min(compute.max(1));
         self.stats.compute.record_ns(compute);
+        self.stats.compute_cpu.record_ns(cpu);
         self.stats.frames += 1;
         if end_ns <= f.deadline_ns + self.cfg.period_ns {
             self.backlog = None;
             return None;
         }
-        let cause = if compute > self.cfg.compute_budget_ns {
+        let budget = self.cfg.compute_budget_ns;
+        let cause = if cpu > budget {
             OverrunCause::Compute
         } else if !f.slept {
             self.backlog.unwrap_or(OverrunCause::LateWakeup)
         } else {
+            if compute > budget && f.lateness_ns() <= self.cfg.period_ns {
+                self.stats.overruns_preempted += 1;
+            }
             OverrunCause::LateWakeup
         };
         match cause {
@@ -232,6 +249,7 @@ mod tests {
             index,
             deadline_ns: deadline,
             start_ns: start,
+            start_cpu_ns: 0,
             slept,
             skipped: 0,
         }
@@ -249,35 +267,58 @@ mod tests {
     fn overruns_are_told_apart_by_cause() {
         let mut p = Periodic::starting_at(PeriodicConfig::every_ns(MS), 0).unwrap();
         // On time, short compute: no overrun.
-        assert_eq!(p.end_at(&frame(0, 0, 10_000, true), 60_000), None);
+        assert_eq!(p.end_at(&frame(0, 0, 10_000, true), 60_000, 50_000), None);
         // Compute above the whole period: compute-caused.
         assert_eq!(
-            p.end_at(&frame(1, MS, MS + 10_000, true), 3 * MS),
+            p.end_at(&frame(1, MS, MS + 10_000, true), 3 * MS, 2 * MS - 10_000),
             Some(OverrunCause::Compute)
         );
         // The catch-up frame after it inherits the cause.
         assert_eq!(
-            p.end_at(&frame(2, 2 * MS, 3 * MS, false), 3 * MS + 50_000),
+            p.end_at(&frame(2, 2 * MS, 3 * MS, false), 3 * MS + 50_000, 50_000),
             Some(OverrunCause::Compute)
         );
         // Back on time.
         assert_eq!(
-            p.end_at(&frame(3, 3 * MS, 3 * MS + 60_000, false), 3 * MS + 100_000),
+            p.end_at(
+                &frame(3, 3 * MS, 3 * MS + 60_000, false),
+                3 * MS + 100_000,
+                40_000
+            ),
             None
         );
         // Woke 1.5 ms late, short compute: late wake-up.
         assert_eq!(
-            p.end_at(&frame(4, 4 * MS, 5 * MS + 500_000, true), 5 * MS + 550_000),
+            p.end_at(
+                &frame(4, 4 * MS, 5 * MS + 500_000, true),
+                5 * MS + 550_000,
+                50_000
+            ),
             Some(OverrunCause::LateWakeup)
         );
         // Its backlog inherits the late wake-up.
         assert_eq!(
-            p.end_at(&frame(5, 5 * MS, 5 * MS + 550_000, false), 6 * MS + 100_000),
+            p.end_at(
+                &frame(5, 5 * MS, 5 * MS + 550_000, false),
+                6 * MS + 100_000,
+                550_000
+            ),
+            Some(OverrunCause::LateWakeup)
+        );
+        // On time, 2 ms of wall clock but only 0.1 ms on the CPU: the OS took the CPU
+        // away mid-frame (preempted, or the hypervisor stole the vCPU).
+        assert_eq!(
+            p.end_at(
+                &frame(7, 7 * MS, 7 * MS + 5_000, true),
+                9 * MS + 5_000,
+                100_000
+            ),
             Some(OverrunCause::LateWakeup)
         );
         let s = p.stats();
-        assert_eq!((s.overruns_compute, s.overruns_late_wakeup), (2, 2));
-        assert_eq!(s.frames, 6);
+        assert_eq!((s.overruns_compute, s.overruns_late_wakeup), (2, 3));
+        assert_eq!(s.overruns_preempted, 1);
+        assert_eq!(s.frames, 7);
     }
 
     #[test]

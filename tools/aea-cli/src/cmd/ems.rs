@@ -8,8 +8,8 @@
 
 use crate::cmd::node::{
     Mode, TransportArgs, drain, load_scenario, open_can, ready, receive_expected, send_all,
-    sleep_until,
 };
+use crate::cmd::rt::RtArgs;
 use crate::error::CliError;
 use aea_rig::inproc::{EmsNode, firmware_config};
 use aea_shm::{LockstepFollower, Rig, Tick, node_ids};
@@ -34,6 +34,12 @@ pub struct Args {
     /// How long to wait for a silent peer before giving up, s.
     #[arg(long, default_value_t = 20.0)]
     pub peer_timeout: f64,
+    /// Directory for `ems.json` (the real-time loop's figures; `--mode realtime`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Real-time options (`--mode realtime` only).
+    #[command(flatten)]
+    pub rt: RtArgs,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -129,33 +135,53 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         }
         Mode::Realtime => {
             ready("ems", "realtime");
-            let start = Instant::now();
+            // The loop of aea-rt: absolute 1 ms deadlines, SCHED_FIFO, pinned, memory
+            // locked (after the set-up's allocations).
+            let setup = args.rt.apply("ems");
+            let mut rt_loop = args.rt.periodic();
             let mut board_us: Option<u64> = None;
-            let mut j = 0u64;
             while !STOP.load(Ordering::SeqCst) {
-                j += 1;
-                sleep_until(start + Duration::from_millis(j));
-                let mut newest = None;
-                analog
-                    .drain(|s| {
-                        node.on_analog(s.sim_time_ns / 1000, s.gen_current_a, s.gen_voltage_v);
-                        newest = Some(s.sim_time_ns / 1000);
-                    })
-                    .map_err(|e| CliError::Failed(anyhow::anyhow!("analog channel: {e}")))?;
-                let Some(now_us) = newest.or(board_us) else {
-                    continue;
-                };
-                drain(bus.as_mut(), |f| node.on_frame(now_us, f))?;
-                // Every whole ms of board time since the last pass gets its tick.
-                let from = board_us.map_or(now_us, |b| b + 1000);
-                let mut t = from;
-                while t <= now_us {
-                    out.clear();
-                    node.tick(t, &mut out);
-                    send_all(bus.as_mut(), &out)?;
-                    t += 1000;
+                let frame = rt_loop.wait();
+                'frame: {
+                    let mut newest = None;
+                    analog
+                        .drain(|s| {
+                            node.on_analog(s.sim_time_ns / 1000, s.gen_current_a, s.gen_voltage_v);
+                            newest = Some(s.sim_time_ns / 1000);
+                        })
+                        .map_err(|e| CliError::Failed(anyhow::anyhow!("analog channel: {e}")))?;
+                    let Some(now_us) = newest.or(board_us) else {
+                        break 'frame;
+                    };
+                    drain(bus.as_mut(), |f| node.on_frame(now_us, f))?;
+                    // Every whole ms of board time since the last pass gets its tick.
+                    let from = board_us.map_or(now_us, |b| b + 1000);
+                    let mut t = from;
+                    while t <= now_us {
+                        out.clear();
+                        node.tick(t, &mut out);
+                        send_all(bus.as_mut(), &out)?;
+                        t += 1000;
+                    }
+                    board_us = Some(now_us);
                 }
-                board_us = Some(now_us);
+                rt_loop.end(&frame);
+            }
+            if let Some(dir) = &args.out {
+                let report = serde_json::json!({
+                    "board_time_s": board_us.map(|b| b as f64 / 1e6),
+                    "frames_accepted": node.rx_stats().accepted,
+                    "frames_rejected": node.rx_stats().rejected,
+                    "timing": crate::cmd::rt::loop_json(&setup, &rt_loop),
+                });
+                std::fs::create_dir_all(dir)
+                    .and_then(|_| {
+                        std::fs::write(
+                            dir.join("ems.json"),
+                            serde_json::to_vec_pretty(&report).unwrap_or_default(),
+                        )
+                    })
+                    .map_err(|e| CliError::Failed(anyhow::anyhow!("{}: {e}", dir.display())))?;
             }
         }
     }

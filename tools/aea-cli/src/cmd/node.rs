@@ -116,12 +116,3 @@ pub fn ready(who: &str, detail: &str) {
     let _ = writeln!(out, "aea {who}: ready {detail}");
     let _ = out.flush();
 }
-
-/// Sleeps until `deadline` (absolute, monotonic); returns how late we woke.
-pub fn sleep_until(deadline: Instant) -> Duration {
-    let now = Instant::now();
-    if deadline > now {
-        std::thread::sleep(deadline - now);
-    }
-    Instant::now().saturating_duration_since(deadline)
-}

@@ -10,8 +10,9 @@
 //! trace.
 
 use crate::cmd::node::{
-    Mode, TransportArgs, load_scenario, open_can, ready, receive_expected, send_all, sleep_until,
+    Mode, TransportArgs, load_scenario, open_can, ready, receive_expected, send_all,
 };
+use crate::cmd::rt::{ReactionTracker, RtArgs};
 use crate::error::CliError;
 use aea_rig::inproc::PlantNode;
 use aea_rig::plant_io::PlantContext;
@@ -53,6 +54,9 @@ pub struct Args {
     /// How long to wait for a silent peer before giving up, s.
     #[arg(long, default_value_t = 20.0)]
     pub peer_timeout: f64,
+    /// Real-time options (`--mode realtime` only).
+    #[command(flatten)]
+    pub rt: RtArgs,
 }
 
 fn failed(what: &str) -> impl Fn(aea_shm::OpenError) -> CliError + '_ {
@@ -142,13 +146,19 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let mut frames_sent = 0u64;
     let mut ems_frames_missing = 0u64;
     let mut records = 0u64;
+    // Real time: the loop of aea-rt (absolute 1 ms deadlines, SCHED_FIFO, pinned,
+    // memory locked), set up after every allocation of the set-up above.
+    let mut tracker = (!lockstep).then(ReactionTracker::new);
+    let rt_setup = (!lockstep).then(|| args.rt.apply("plant"));
+    let mut rt_loop = (!lockstep).then(|| args.rt.periodic());
     let wall = Instant::now();
     let first_frame = plant.frame();
     while plant.frame() < end_frame {
         let k = plant.frame();
         let m = *plant.measurements();
-        if !lockstep {
-            sleep_until(wall + Duration::from_millis(k - first_frame));
+        let rt_frame = rt_loop.as_mut().map(|p| p.wait());
+        if let Some(t) = tracker.as_mut() {
+            t.published(k, aea_rt::os::monotonic_ns());
         }
         analog
             .publish(&analog_sample(k, &m))
@@ -173,7 +183,13 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             }
         }
         if !lockstep {
-            crate::cmd::node::drain(bus.as_mut(), |f| node.receive(k, f))?;
+            let now_ns = aea_rt::os::monotonic_ns();
+            crate::cmd::node::drain(bus.as_mut(), |f| {
+                node.receive(k, f);
+                if let Some(t) = tracker.as_mut() {
+                    t.on_frame(f, now_ns);
+                }
+            })?;
         }
         let cmd: Commands = node.commands(k);
         stats.add(&m, &cmd);
@@ -188,6 +204,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             records += 1;
         }
         plant.step_frame(&cmd);
+        if let (Some(p), Some(f)) = (rt_loop.as_mut(), rt_frame.as_ref()) {
+            p.end(f);
+        }
     }
     if let Some(l) = leader.as_mut() {
         l.shutdown().map_err(lockstep_err)?;
@@ -195,6 +214,15 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let wall_s = wall.elapsed().as_secs_f64();
     let sim_s = (end_frame - first_frame) as f64 * FRAME_S;
     let rx = node.rx_stats();
+    let timing = match (rt_loop.as_ref(), rt_setup.as_ref(), tracker.as_mut()) {
+        (Some(p), Some(s), Some(t)) => {
+            t.close();
+            let mut v = crate::cmd::rt::loop_json(s, p);
+            v["reaction"] = t.to_json();
+            v
+        }
+        _ => serde_json::Value::Null,
+    };
     let report = json!({
         "scenario": scen.name,
         "mode": args.transport.mode.name(),
@@ -208,6 +236,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         "commands_rejected": rx.rejected,
         "watchdog_trips": rx.watchdog_trips,
         "stats": aea_rig::summary::stats_json(&stats),
+        "timing": timing,
     });
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)

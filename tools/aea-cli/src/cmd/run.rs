@@ -277,6 +277,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                 .nth(4)
                 .ok_or_else(|| failed(format!("unexpected hub line: {line}")))?
                 .to_string();
+            if !lockstep && args.rt_priority > 1 {
+                // The emulated bus is on the real-time path between plant and EMS:
+                // below the loops, above everything else.
+                let prio = args.rt_priority.saturating_sub(10).max(1);
+                if let Err(e) = aea_rt::os::set_fifo_all_threads(p.child.id(), prio) {
+                    eprintln!(
+                        "aea run: warning: hub not raised to SCHED_FIFO {prio} ({e}); the CAN path may be delayed by other load"
+                    );
+                }
+            }
             procs.push(p);
             format!("socketcand://{addr}/vcan0")
         }

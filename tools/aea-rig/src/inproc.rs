@@ -2,7 +2,9 @@
 
 use crate::CanFrame;
 use crate::ems_io::{EmsCanRx, EmsCanTx, EmsRxStats};
+use crate::plant_faults::{PlantFaultStats, PlantFaults};
 use crate::plant_io::{CommandRxStats, PlantCanRx, PlantCanTx, PlantContext};
+use aea_can::hub::faults::{FAULT_CMD_ID, FaultCmd};
 use ems_firmware::{ConfigValidateError, Ems, EmsConfig, EmsOutputs, Strategy};
 use plant_emulator::ports::{Commands, Controller, Measurements};
 
@@ -158,10 +160,12 @@ impl EmsNode {
     }
 }
 
-/// The plant's CAN nodes: frames out from the measurements, commands in.
+/// The plant's CAN nodes: frames out from the measurements, commands in, and the
+/// plant faults that test equipment inserts at the nodes ([`PlantFaults`]).
 pub struct PlantNode {
     tx: PlantCanTx,
     rx: PlantCanRx,
+    faults: PlantFaults,
 }
 
 impl PlantNode {
@@ -170,22 +174,47 @@ impl PlantNode {
         Self {
             tx: PlantCanTx::new(ctx),
             rx: PlantCanRx::new(),
+            faults: PlantFaults::new(),
         }
     }
 
-    /// Appends the frames due at frame `k`.
+    /// Appends the frames due at frame `k` (as the faulted sensors and cards report
+    /// `m`), then the acknowledgements of fault commands.
     pub fn publish(&mut self, k: u64, m: &Measurements, out: &mut Vec<CanFrame>) {
-        self.tx.frames_due(k, m, out);
+        if self.faults.any_active() {
+            let faulted = self.faults.apply_measurements(k, m);
+            self.tx.frames_due(k, &faulted, out);
+        } else {
+            self.tx.frames_due(k, m, out);
+        }
+        self.faults.take_acks(out);
     }
 
     /// A frame from the bus.
     pub fn receive(&mut self, k: u64, f: &CanFrame) {
+        if !f.id().is_extended() && f.id().raw() == FAULT_CMD_ID {
+            if let Some(cmd) = FaultCmd::parse(f.data()) {
+                self.faults.command(k, &cmd);
+            }
+            return;
+        }
         self.rx.on_frame(k, f);
     }
 
-    /// The commands the SSPCs and the ECS apply for frame `k`.
+    /// The commands the SSPCs and the ECS apply for frame `k` (a stuck SSPC or an ECS
+    /// that cannot reduce overrides them).
     pub fn commands(&mut self, k: u64) -> Commands {
-        self.rx.commands(k)
+        let c = self.rx.commands(k);
+        if self.faults.any_active() {
+            self.faults.apply_commands(k, c)
+        } else {
+            c
+        }
+    }
+
+    /// What the plant's fault layer saw.
+    pub fn fault_stats(&self) -> PlantFaultStats {
+        self.faults.stats()
     }
 
     /// What the command receivers saw.

@@ -6,6 +6,8 @@
 //!   command receivers, E2E checked, with the SSPC watchdog on the EMS heartbeat.
 //! - [`ems_io`]: the EMS board's side: frames in -> `EmsInputs` (E2E status and age
 //!   mapped onto each input group's health), `EmsOutputs` -> frames out.
+//! - [`plant_faults`]: plant faults inserted at the plant's nodes by `TEST_FaultCmd`
+//!   (sensors stuck, drifting, noisy; SSPCs stuck; an ECS that cannot reduce).
 //! - [`inproc`]: both nodes wired through an in-process bus, as the `Controller` of the
 //!   plant's engine: `aea simulate --ems on`. `aea plant` / `aea ems` run the same node
 //!   code over the real transports, so a lock-step run equals the in-process run.
@@ -16,6 +18,7 @@
 
 pub mod ems_io;
 pub mod inproc;
+pub mod plant_faults;
 pub mod plant_io;
 pub mod record;
 pub mod summary;

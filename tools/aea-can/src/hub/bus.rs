@@ -8,6 +8,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use hdrhistogram::Histogram;
 
+use super::faults::Faults;
 use super::session::{self, ClientShared, MODE_BCM, MODE_RAW, Out};
 use super::{BusFrame, HubConfig, HubStats, NodeId, Percentiles, Registry};
 use crate::frame::{CanFrame, CanId};
@@ -26,11 +27,11 @@ pub(crate) struct Sink {
 
 /// A frame waiting for the bus.
 pub(crate) struct Pending {
-    node: NodeId,
-    frame: CanFrame,
+    pub(crate) node: NodeId,
+    pub(crate) frame: CanFrame,
     arrived: Instant,
     /// The sender's transmit-queue slot, released when the frame has gone.
-    credit: Option<Arc<ClientShared>>,
+    pub(crate) credit: Option<Arc<ClientShared>>,
 }
 
 impl Pending {
@@ -100,6 +101,8 @@ pub(crate) struct Bus {
     queue_hist: Histogram<u64>,
     latency_hist: Histogram<u64>,
     tap_drops: Arc<AtomicU64>,
+    /// Fault insertion (`TEST_FaultCmd`), between the nodes and the bus.
+    faults: Faults,
 }
 
 fn hist() -> Histogram<u64> {
@@ -178,6 +181,7 @@ impl Bus {
             queue_hist: hist(),
             latency_hist: hist(),
             tap_drops,
+            faults: Faults::new(config.bitrate),
         }
     }
 
@@ -280,8 +284,25 @@ impl Bus {
         }
     }
 
-    /// A frame enters the bus: delivered at once, or queued for the wire.
+    /// A node's frame goes through the fault insertion unit, then to the bus with
+    /// whatever the unit sends itself (acks, released or babbled frames).
     fn submit(&mut self, p: Pending, now: Instant) {
+        if let Some(p) = self.faults.filter(p, now) {
+            self.enter(p, now);
+        }
+        self.flush_faults(now);
+    }
+
+    fn flush_faults(&mut self, now: Instant) {
+        if self.faults.has_out() {
+            for q in self.faults.take_out() {
+                self.enter(q, now);
+            }
+        }
+    }
+
+    /// A frame enters the bus: delivered at once, or queued for the wire.
+    fn enter(&mut self, p: Pending, now: Instant) {
         if self.bitrate.is_none() {
             let arrived = p.arrived;
             self.deliver(p, arrived, now);
@@ -297,6 +318,10 @@ impl Bus {
 
     /// Ends transmissions that are over by `now`, chains the next ones, fires cyclic jobs.
     fn advance(&mut self, now: Instant) {
+        if self.faults.next_due().is_some_and(|t| t <= now) {
+            self.faults.due(now);
+            self.flush_faults(now);
+        }
         while let Some(w) = self.on_wire.take_if(|w| w.finish <= now) {
             let finish = w.finish;
             self.deliver(w.p, w.start, finish);
@@ -448,6 +473,7 @@ impl Bus {
             max_pending: self.max_pending,
             tap_drops: self.tap_drops.load(Ordering::Relaxed),
             clients: Vec::new(),
+            faults: self.faults.stats(),
         }
     }
 }

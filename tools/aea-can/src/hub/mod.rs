@@ -26,6 +26,9 @@
 //!   `subscribe` (interval = at most one frame per interval) and `unsubscribe`
 //!   are served; `filter`, `muxfilter`, `sendrtr`, `fdsend`, `controlmode`
 //!   and `isotpmode` are answered with `< error ... not supported ... >`.
+//! - Fault insertion: `TEST_FaultCmd` frames (0x7D0) from any client apply bus
+//!   faults (drop, delay, corrupt, replay, bus-off, babbling) and are acknowledged
+//!   with `FIU_FaultAck` (0x7D1) from the hub; see [`faults`].
 //! - Extensions: `< stats >` answers `< stats key=value ... >` (summary, then
 //!   one `< stats client ... >` per client); python-can ignores such lines.
 //! - Ids are range-checked (standard <= 0x7FF unless written with 8 digits).
@@ -42,6 +45,7 @@
 //! ```
 
 mod bus;
+pub mod faults;
 mod session;
 
 use std::fmt;
@@ -209,6 +213,8 @@ pub struct HubStats {
     pub tap_drops: u64,
     /// Every client seen (the latest 1024).
     pub clients: Vec<ClientStats>,
+    /// The fault insertion unit's counters ([`faults`]).
+    pub faults: faults::FaultStats,
 }
 
 impl HubStats {

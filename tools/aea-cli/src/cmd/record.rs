@@ -151,6 +151,12 @@ pub fn stats_json(s: &aea_can::hub::HubStats, rec: Option<&RecorderReport>) -> s
         "tap_drops": s.tap_drops,
         "client_drops": s.total_drops(),
         "recorded_frames": rec.map(|r| r.frames),
+        "faults": {
+            "commands": s.faults.commands, "applied": s.faults.applied,
+            "rejected": s.faults.rejected, "dropped": s.faults.dropped,
+            "delayed": s.faults.delayed, "corrupted": s.faults.corrupted,
+            "replayed": s.faults.replayed, "babbled": s.faults.babbled,
+        },
         "clients": s.clients.iter().map(|c| serde_json::json!({
             "id": c.id, "peer": c.peer, "mode": c.mode, "frames_from": c.frames_from,
             "frames_to": c.frames_to, "drops": c.drops, "errors": c.errors, "cut_off": c.cut_off,

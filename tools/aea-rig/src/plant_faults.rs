@@ -1,0 +1,394 @@
+//! Plant faults at the plant's nodes: what the sensors and the SSPC cards of the
+//! contract do wrong when test equipment says so (`TEST_FaultCmd`, 0x7D0).
+//!
+//! The node applies the plant kinds of `aea.dbc`'s `FaultKind` and acknowledges each
+//! with `FIU_FaultAck` (applier `PLANT`); bus kinds are the hub's. Only faults that are
+//! honest at the node level are applied: a sensor lies on the bus while the plant's
+//! physics (and the trace) stay true; an SSPC's switch is forced whatever the command;
+//! the ECS controller refuses to go lower. Faults that need the plant's physics to
+//! change (`GEN_FAIL`, `GEN_DERATE`, `LOAD_OVERDRAW`, an essential channel stuck open)
+//! are `REJECTED`: reporting a generator unavailable is not the power being gone.
+//!
+//! | kind | `FaultTarget` | `FaultParam` |
+//! |---|---|---|
+//! | 10 `SENSOR_STUCK` | channel 0..=10 (its `LoadMeas_*` power and current), 11 generator current, 12 bus voltage | - |
+//! | 11 `SENSOR_DRIFT` | as above | drift, per mille of the true value per second (signed: bit 15 = negative) |
+//! | 12 `SENSOR_NOISE` | as above | amplitude, per mille of the true value (uniform) |
+//! | 13 `SSPC_STUCK_CLOSED` | channel 0..=10 | - |
+//! | 14 `SSPC_STUCK_OPEN` | sheddable channel 0..=6 | - |
+//! | 15 `ECS_CANNOT_REDUCE` | - | - |
+//!
+//! `CLEAR` (0) ends the plant fault started with `FaultSeq` = `FaultTarget`, or all of
+//! them with 255. Durations count in plant frames (1 ms).
+//!
+//! ```
+//! use aea_rig::plant_faults::PlantFaults;
+//! use aea_can::hub::faults::FaultCmd;
+//! let mut f = PlantFaults::new();
+//! let stuck = FaultCmd { seq: 1, kind: 14, can_id: 0, target: 2, param: 0, duration_cs: 0 };
+//! f.command(0, &stuck);
+//! let cmd = f.apply_commands(1, plant_emulator::ports::Commands::default());
+//! assert_eq!(cmd.supply_fraction[2], 0.0);
+//! ```
+
+use crate::CanFrame;
+use aea_can::hub::faults::{AckStatus, Applier, FaultCmd, ack_frame};
+use plant_emulator::ports::{Commands, Measurements, N_CHANNELS, N_SHEDDABLE, SspcState};
+
+/// Plant faults active at once, at most.
+pub const MAX_ACTIVE: usize = 16;
+/// `FaultTarget` of the generator current sensor.
+pub const TARGET_GEN_CURRENT: u8 = 11;
+/// `FaultTarget` of the bus voltage sensor.
+pub const TARGET_BUS_VOLTAGE: u8 = 12;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Effect {
+    /// Held values (power, current) or (current) or (voltage).
+    Stuck {
+        a: f64,
+        b: f64,
+        captured: bool,
+    },
+    Drift {
+        per_mille_per_s: f64,
+    },
+    Noise {
+        per_mille: f64,
+    },
+    SspcClosed,
+    SspcOpen,
+    EcsCannotReduce {
+        floor_mode: Option<u8>,
+    },
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Active {
+    cmd: FaultCmd,
+    effect: Effect,
+    since: u64,
+    until: Option<u64>,
+}
+
+/// Counters of the plant's fault layer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlantFaultStats {
+    /// Plant fault commands seen.
+    pub commands: u64,
+    /// Applied.
+    pub applied: u64,
+    /// Rejected.
+    pub rejected: u64,
+}
+
+/// The plant faults in force.
+#[derive(Debug, Default)]
+pub struct PlantFaults {
+    active: Vec<Active>,
+    acks: Vec<CanFrame>,
+    rng: u64,
+    stats: PlantFaultStats,
+}
+
+impl PlantFaults {
+    /// No fault.
+    pub fn new() -> Self {
+        Self {
+            rng: 0x2545_F491_4F6C_DD1D,
+            ..Self::default()
+        }
+    }
+
+    /// What the layer saw.
+    pub fn stats(&self) -> PlantFaultStats {
+        self.stats
+    }
+
+    /// Whether any plant fault is in force.
+    pub fn any_active(&self) -> bool {
+        !self.active.is_empty()
+    }
+
+    fn ack(&mut self, c: &FaultCmd, st: AckStatus, who: Applier) {
+        if self.acks.len() < 64 {
+            self.acks.push(ack_frame(c.seq, c.kind, st, who));
+        }
+    }
+
+    fn reject(&mut self, c: &FaultCmd) {
+        self.stats.rejected += 1;
+        self.ack(c, AckStatus::Rejected, Applier::Plant);
+    }
+
+    /// A `TEST_FaultCmd` received at plant frame `k`.
+    pub fn command(&mut self, k: u64, c: &FaultCmd) {
+        let effect = match c.kind {
+            0 => {
+                let before = self.active.len();
+                if c.target == 255 {
+                    self.active.clear();
+                } else {
+                    self.active.retain(|a| a.cmd.seq != c.target);
+                }
+                if c.target == 255 || before != self.active.len() {
+                    self.ack(c, AckStatus::Cleared, Applier::Plant);
+                }
+                return;
+            }
+            8..=16 => {
+                self.stats.commands += 1;
+                match self.effect_of(c) {
+                    Some(e) => e,
+                    None => return self.reject(c),
+                }
+            }
+            _ => return, // bus kinds and unknown kinds: the hub answers
+        };
+        if self.active.len() >= MAX_ACTIVE {
+            return self.reject(c);
+        }
+        self.active.retain(|a| a.cmd.seq != c.seq);
+        let until = c.duration().map(|d| k + d.as_millis() as u64);
+        self.active.push(Active {
+            cmd: *c,
+            effect,
+            since: k,
+            until,
+        });
+        self.stats.applied += 1;
+        self.ack(c, AckStatus::Accepted, Applier::Plant);
+    }
+
+    fn effect_of(&self, c: &FaultCmd) -> Option<Effect> {
+        let sensor_ok = usize::from(c.target) < N_CHANNELS
+            || c.target == TARGET_GEN_CURRENT
+            || c.target == TARGET_BUS_VOLTAGE;
+        Some(match c.kind {
+            10 if sensor_ok => Effect::Stuck {
+                a: 0.0,
+                b: 0.0,
+                captured: false,
+            },
+            11 if sensor_ok => {
+                let mag = f64::from(c.param & 0x7FFF);
+                Effect::Drift {
+                    per_mille_per_s: if c.param & 0x8000 != 0 { -mag } else { mag },
+                }
+            }
+            12 if sensor_ok => Effect::Noise {
+                per_mille: f64::from(c.param),
+            },
+            13 if usize::from(c.target) < N_CHANNELS => Effect::SspcClosed,
+            // An essential channel stuck open would cut a critical load: the
+            // plant's engine has no input for that (its loads are always fed).
+            14 if usize::from(c.target) < N_SHEDDABLE => Effect::SspcOpen,
+            15 => Effect::EcsCannotReduce { floor_mode: None },
+            // 8 GEN_FAIL, 9 GEN_DERATE, 16 LOAD_OVERDRAW need the engine.
+            _ => return None,
+        })
+    }
+
+    fn expire(&mut self, k: u64) {
+        let mut i = 0;
+        while i < self.active.len() {
+            if self.active[i].until.is_some_and(|u| k >= u) {
+                let a = self.active.remove(i);
+                self.ack(&a.cmd, AckStatus::Expired, Applier::Plant);
+            } else {
+                i += 1;
+            }
+        }
+    }
+
+    fn noise(&mut self) -> f64 {
+        self.rng ^= self.rng << 13;
+        self.rng ^= self.rng >> 7;
+        self.rng ^= self.rng << 17;
+        (self.rng % 2001) as f64 / 1000.0 - 1.0
+    }
+
+    /// The measurements as the plant's sensors and cards report them at frame `k`
+    /// (the truth with the sensor and SSPC faults applied).
+    pub fn apply_measurements(&mut self, k: u64, m: &Measurements) -> Measurements {
+        self.expire(k);
+        let mut out = *m;
+        for i in 0..self.active.len() {
+            let a = self.active[i];
+            let t = usize::from(a.cmd.target);
+            let age_s = k.saturating_sub(a.since) as f64 / 1000.0;
+            let scale = match a.effect {
+                Effect::Drift { per_mille_per_s } => Some(1.0 + per_mille_per_s / 1000.0 * age_s),
+                Effect::Noise { per_mille } => Some(1.0 + per_mille / 1000.0 * self.noise()),
+                _ => None,
+            };
+            match a.effect {
+                Effect::Stuck {
+                    a: va,
+                    b: vb,
+                    captured,
+                } => {
+                    let (va, vb) = if captured {
+                        (va, vb)
+                    } else {
+                        let v = sensor(m, t);
+                        self.active[i].effect = Effect::Stuck {
+                            a: v.0,
+                            b: v.1,
+                            captured: true,
+                        };
+                        v
+                    };
+                    set_sensor(&mut out, t, va, vb);
+                }
+                Effect::Drift { .. } | Effect::Noise { .. } => {
+                    let s = scale.unwrap_or(1.0).max(0.0);
+                    let (va, vb) = sensor(m, t);
+                    set_sensor(&mut out, t, va * s, vb * s);
+                }
+                Effect::SspcClosed => out.channels[t].state = SspcState::FailClosed,
+                Effect::SspcOpen => out.channels[t].state = SspcState::FailOpen,
+                Effect::EcsCannotReduce { floor_mode } => {
+                    let floor = floor_mode.unwrap_or(m.ecs.actual_mode);
+                    self.active[i].effect = Effect::EcsCannotReduce {
+                        floor_mode: Some(floor),
+                    };
+                    out.ecs.stall_margin_low = true;
+                    out.ecs.min_mode_allowed = floor;
+                }
+            }
+        }
+        out
+    }
+
+    /// The commands the SSPC switches and the ECS controller really follow at frame `k`.
+    pub fn apply_commands(&mut self, k: u64, mut c: Commands) -> Commands {
+        self.expire(k);
+        for a in &self.active {
+            let t = usize::from(a.cmd.target);
+            match a.effect {
+                Effect::SspcClosed if t < N_SHEDDABLE => c.supply_fraction[t] = 1.0,
+                Effect::SspcOpen if t < N_SHEDDABLE => c.supply_fraction[t] = 0.0,
+                Effect::EcsCannotReduce {
+                    floor_mode: Some(f),
+                } => c.ecs_mode = c.ecs_mode.min(f),
+                _ => {}
+            }
+        }
+        c
+    }
+
+    /// Appends the acknowledgements waiting to go out.
+    pub fn take_acks(&mut self, out: &mut Vec<CanFrame>) {
+        out.append(&mut self.acks);
+    }
+}
+
+/// The (power, current) of a channel, (current, 0) of the generator, (voltage, 0) of the bus.
+fn sensor(m: &Measurements, target: usize) -> (f64, f64) {
+    match target {
+        t if t < N_CHANNELS => (m.channels[t].power_kw, m.channels[t].current_a),
+        t if t == usize::from(TARGET_GEN_CURRENT) => (m.gen_current_a, 0.0),
+        _ => (m.gen_voltage_v, 0.0),
+    }
+}
+
+fn set_sensor(m: &mut Measurements, target: usize, a: f64, b: f64) {
+    match target {
+        t if t < N_CHANNELS => {
+            m.channels[t].power_kw = a;
+            m.channels[t].current_a = b;
+        }
+        t if t == usize::from(TARGET_GEN_CURRENT) => m.gen_current_a = a,
+        _ => m.gen_voltage_v = a,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(seq: u8, kind: u8, target: u8, param: u16, duration_cs: u16) -> FaultCmd {
+        FaultCmd {
+            seq,
+            kind,
+            can_id: 0,
+            target,
+            param,
+            duration_cs,
+        }
+    }
+
+    fn ack_status(f: &mut PlantFaults) -> Vec<u8> {
+        let mut v = Vec::new();
+        f.take_acks(&mut v);
+        v.iter().map(|a| a.data()[1] >> 5).collect()
+    }
+
+    #[test]
+    fn stuck_sensor_holds_the_value_of_the_injection() {
+        let mut f = PlantFaults::new();
+        let mut m = Measurements::default();
+        m.channels[8].power_kw = 4.0;
+        f.command(0, &cmd(1, 10, 8, 0, 0));
+        assert_eq!(f.apply_measurements(0, &m).channels[8].power_kw, 4.0);
+        m.channels[8].power_kw = 20.0;
+        assert_eq!(f.apply_measurements(1, &m).channels[8].power_kw, 4.0);
+        assert_eq!(ack_status(&mut f), vec![0]);
+    }
+
+    #[test]
+    fn drift_grows_with_time_and_expires() {
+        let mut f = PlantFaults::new();
+        let m = Measurements {
+            gen_voltage_v: 270.0,
+            ..Measurements::default()
+        };
+        f.command(0, &cmd(1, 11, TARGET_BUS_VOLTAGE, 100, 200));
+        let v = f.apply_measurements(1000, &m).gen_voltage_v;
+        assert!((v - 297.0).abs() < 1e-9, "{v}");
+        assert_eq!(f.apply_measurements(2000, &m).gen_voltage_v, 270.0);
+        assert_eq!(ack_status(&mut f), vec![0, 3]);
+    }
+
+    #[test]
+    fn stuck_sspc_is_forced_and_reported() {
+        let mut f = PlantFaults::new();
+        f.command(0, &cmd(1, 13, 0, 0, 0));
+        let mut c = Commands::default();
+        c.supply_fraction[0] = 0.0;
+        assert_eq!(f.apply_commands(1, c).supply_fraction[0], 1.0);
+        let m = f.apply_measurements(1, &Measurements::default());
+        assert_eq!(m.channels[0].state, SspcState::FailClosed);
+        f.command(2, &cmd(2, 0, 255, 0, 0));
+        assert_eq!(f.apply_commands(3, c).supply_fraction[0], 0.0);
+    }
+
+    #[test]
+    fn ecs_refuses_to_go_below_its_mode() {
+        let mut f = PlantFaults::new();
+        let mut m = Measurements::default();
+        m.ecs.actual_mode = 1;
+        f.command(0, &cmd(1, 15, 0, 0, 0));
+        let r = f.apply_measurements(0, &m);
+        assert!(r.ecs.stall_margin_low && r.ecs.min_mode_allowed == 1);
+        let c = Commands {
+            ecs_mode: 4,
+            ..Commands::default()
+        };
+        assert_eq!(f.apply_commands(1, c).ecs_mode, 1);
+    }
+
+    #[test]
+    fn engine_faults_are_rejected() {
+        let mut f = PlantFaults::new();
+        for kind in [8, 9, 16] {
+            f.command(0, &cmd(kind, kind, 0, 0, 0));
+        }
+        f.command(0, &cmd(4, 14, 8, 0, 0)); // FCS stuck open
+        assert_eq!(ack_status(&mut f), vec![1, 1, 1, 1]);
+        assert!(!f.any_active());
+        f.command(0, &cmd(5, 3, 0, 0, 0)); // a bus kind: not ours, no ack
+        assert!(ack_status(&mut f).is_empty());
+    }
+}

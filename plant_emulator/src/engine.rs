@@ -699,8 +699,12 @@ impl Plant {
             self.meas.ecs.cabin_temp_oor = oor;
         }
         if mid {
-            self.ips
-                .schedule(en.ips, self.mp.icing, MID_FRAMES as f64 * FRAME_S);
+            self.ips.schedule(
+                en.ips,
+                self.mp.icing,
+                self.env.t_rec_k,
+                MID_FRAMES as f64 * FRAME_S,
+            );
         }
         // gear locks: unlock on a new lever position, lock within 0.5 deg of the commanded end
         let lay = self.lay;
@@ -1147,7 +1151,8 @@ impl Plant {
         }
         self.ecs.enabled = true;
         self.ecs.mode = 0;
-        self.ips.schedule(true, self.mp.icing, 0.0);
+        self.ips
+            .schedule(true, self.mp.icing, self.env.t_rec_k, 0.0);
         // analytic first guess
         self.init_states();
         let lay = self.lay;

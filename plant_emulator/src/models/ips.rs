@@ -24,6 +24,12 @@ pub const TAU_MAT_S: f64 = 10.0;
 pub const DT_RATED_K: f64 = 40.0;
 /// Zone heating time, s.
 pub const ZONE_ON_S: f64 = 15.0;
+/// Parting-strip anti-icing surface set point, K (+5 degC: running wet with a
+/// margin above freezing; engineering assumption).
+pub const T_PARTING_SET_K: f64 = 278.15;
+/// Longest warm-up before the de-icing cycle starts anyway, s (3 mat time
+/// constants: the strips are at 95 % of their rise).
+pub const WARMUP_MAX_S: f64 = 3.0 * TAU_MAT_S;
 
 /// The IPS.
 #[derive(Debug, Clone, Copy)]
@@ -36,6 +42,9 @@ pub struct Ips {
     pub cycle_s: f64,
     /// Heaters commanded on by the IPS controller: parting, zone 1..3.
     pub on: [bool; 4],
+    /// Time the parting strips have been heating in this icing encounter
+    /// (counts up to the warm-up time), s.
+    pub warm_s: f64,
     /// Icing severity seen.
     pub icing: u8,
 }
@@ -48,6 +57,7 @@ impl Ips {
             level,
             r0_ohm: [r(P_PARTING_W), r(P_ZONE_W), r(P_ZONE_W), r(P_ZONE_W)],
             cycle_s: 0.0,
+            warm_s: 0.0,
             on: [false; 4],
             icing: 0,
         }
@@ -68,12 +78,45 @@ impl Ips {
         }
     }
 
-    /// The controller's sequence: advances the cycle by `dt_s` at severity `icing`.
-    pub fn schedule(&mut self, enabled: bool, icing: u8, dt_s: f64) {
+    /// Time the parting strips need at rated power to bring the surface from
+    /// the recovery temperature `t_rec_k` to the anti-icing set point, s: the
+    /// first-order mat model `dT = DT_RATED (1 - exp(-t / TAU_MAT))` solved for
+    /// `T_PARTING_SET_K - t_rec_k`, clamped to `[0, WARMUP_MAX_S]` (the
+    /// controller's own timeout: it starts the cycle anyway, the strips
+    /// running at full power cannot do more).
+    pub fn warmup_s(t_rec_k: f64) -> f64 {
+        let rise = T_PARTING_SET_K - t_rec_k;
+        if rise.is_nan() || rise <= 0.0 {
+            return 0.0;
+        }
+        if rise >= DT_RATED_K {
+            return WARMUP_MAX_S;
+        }
+        (TAU_MAT_S * (DT_RATED_K / (DT_RATED_K - rise)).ln()).min(WARMUP_MAX_S)
+    }
+
+    /// The controller's sequence: advances by `dt_s` at severity `icing`,
+    /// with the recovery temperature `t_rec_k` (for the warm-up time).
+    ///
+    /// At icing onset only the parting strips are on; the de-icing cycle
+    /// starts once they are warm (`warmup_s`), at zone 1. A change of
+    /// severity keeps the cycle position when it is valid for the new
+    /// sequence; a position in the light cycle's dwell (beyond the three
+    /// zone slots) restarts the new cycle at zone 1 (the zone that has
+    /// accreted longest).
+    pub fn schedule(&mut self, enabled: bool, icing: u8, t_rec_k: f64, dt_s: f64) {
         self.icing = if enabled { icing } else { 0 };
         if self.icing == 0 {
             self.cycle_s = 0.0;
+            self.warm_s = 0.0;
             self.on = [false; 4];
+            return;
+        }
+        let mut on = [true, false, false, false];
+        let warmup = Self::warmup_s(t_rec_k);
+        if self.warm_s < warmup - 1e-9 {
+            self.on = on;
+            self.warm_s += dt_s;
             return;
         }
         let period = if self.icing == 1 {
@@ -81,14 +124,20 @@ impl Ips {
         } else {
             3.0 * ZONE_ON_S
         };
+        if self.cycle_s >= period - 1e-9 {
+            self.cycle_s = 0.0;
+        }
         let slot = ((self.cycle_s / ZONE_ON_S) as usize).min(5);
-        let mut on = [true, false, false, false];
-        match (self.icing, slot) {
-            (_, s @ 0..=2) if self.icing <= 2 => on[1 + s] = true,
-            (1, _) => {}
-            (_, s) => {
-                on[1 + s % 3] = true;
-                on[1 + (s + 1) % 3] = true;
+        match self.icing {
+            1 => {
+                if slot < 3 {
+                    on[1 + slot] = true;
+                }
+            }
+            2 => on[1 + slot % 3] = true,
+            _ => {
+                on[1 + slot % 3] = true;
+                on[1 + (slot + 1) % 3] = true;
             }
         }
         self.on = on;
@@ -135,10 +184,93 @@ impl Ips {
 mod tests {
     use super::*;
 
+    /// A recovery temperature above the parting-strip set point: no warm-up.
+    const WARM_K: f64 = 280.0;
+    /// The paper's case: OAT 253 K at 80 m/s.
+    const COLD_K: f64 = 253.0 + 80.0 * 80.0 / (2.0 * 1005.0);
+
+    /// Zones on, per frame of `dt` s, for a severity history `(icing, seconds)`.
+    fn zones(t_rec_k: f64, dt: f64, history: &[(u8, f64)]) -> Vec<u8> {
+        let mut ips = Ips::new(Level::Level1, 270.0);
+        let mut seen = Vec::new();
+        for &(icing, secs) in history {
+            for _ in 0..(secs / dt).round() as usize {
+                ips.schedule(true, icing, t_rec_k, dt);
+                assert!(ips.on[0], "parting strips on in icing");
+                seen.push(ips.active_zones());
+            }
+        }
+        seen
+    }
+
+    #[test]
+    fn warmup_from_the_mat_model() {
+        // 256.2 K -> 278.15 K: 21.9 K of the 40 K rise, 10 ln(40 / 18.1) = 7.9 s
+        let w = Ips::warmup_s(COLD_K);
+        assert!((w - 7.93).abs() < 0.05, "{w}");
+        assert_eq!(Ips::warmup_s(WARM_K), 0.0);
+        assert_eq!(Ips::warmup_s(200.0), WARMUP_MAX_S);
+        assert_eq!(Ips::warmup_s(f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn deicing_starts_after_the_parting_strips_are_warm() {
+        let dt = 0.02;
+        let seen = zones(COLD_K, dt, &[(2, 30.0)]);
+        let first = seen.iter().position(|z| *z != 0).unwrap();
+        let t_first = first as f64 * dt;
+        assert!(
+            (t_first - Ips::warmup_s(COLD_K)).abs() < 2.0 * dt,
+            "first zone at {t_first} s"
+        );
+        assert_eq!(seen[first], 1, "the cycle starts at zone 1");
+        // severe icing at onset: still only the strips until they are warm
+        let seen = zones(COLD_K, dt, &[(3, 7.0)]);
+        assert!(seen.iter().all(|z| *z == 0));
+        // icing stops and returns: the strips warm up again
+        let mut ips = Ips::new(Level::Level1, 270.0);
+        ips.schedule(true, 2, COLD_K, 20.0);
+        ips.schedule(true, 2, COLD_K, 1.0);
+        ips.schedule(true, 0, COLD_K, 1.0);
+        ips.schedule(true, 2, COLD_K, 0.02);
+        assert_eq!(ips.active_zones(), 0, "cold again after icing stopped");
+    }
+
+    /// Regression: light -> moderate during the light cycle's dwell fell
+    /// through to the severe branch (two zones on) for one frame.
+    #[test]
+    fn light_to_moderate_in_the_dwell_never_heats_two_zones() {
+        let dt = 0.02;
+        for dwell_s in [46.0, 50.0, 60.0, 75.0, 89.0] {
+            let seen = zones(WARM_K, dt, &[(1, dwell_s), (2, 60.0), (1, 30.0), (2, 60.0)]);
+            for (n, z) in seen.iter().enumerate() {
+                assert!(
+                    z.count_ones() <= 1,
+                    "two zones at frame {n} (dwell {dwell_s} s): {z:#b}"
+                );
+            }
+            // moderate: a zone is on from the first frame, starting at zone 1
+            let k = (dwell_s / dt).round() as usize;
+            assert_eq!(
+                seen[k], 1,
+                "moderate restarts at zone 1 (dwell {dwell_s} s)"
+            );
+        }
+        // light -> severe and back keep at most two zones, severe exactly two
+        let seen = zones(WARM_K, dt, &[(1, 50.0), (3, 45.0), (1, 10.0), (2, 10.0)]);
+        assert!(seen.iter().all(|z| z.count_ones() <= 2));
+        let k = (50.0 / dt).round() as usize;
+        assert!(
+            seen[k..k + (45.0 / dt) as usize]
+                .iter()
+                .all(|z| z.count_ones() == 2)
+        );
+    }
+
     #[test]
     fn power_follows_square_of_supply_fraction() {
         let mut ips = Ips::new(Level::Level1, 270.0);
-        ips.schedule(true, 2, 0.0);
+        ips.schedule(true, 2, WARM_K, 0.0);
         let g = ips.conductances(&[], &[1.0, 1.0, 1.0, 1.0]);
         let p: f64 = g.iter().map(|g| g * 270.0 * 270.0).sum();
         assert!((p - 35e3).abs() < 1e-6, "{p}");
@@ -152,7 +284,7 @@ mod tests {
         let mut ips = Ips::new(Level::Level1, 270.0);
         let mut seen = Vec::new();
         for _ in 0..90 {
-            ips.schedule(true, 1, 1.0);
+            ips.schedule(true, 1, WARM_K, 1.0);
             seen.push(ips.active_zones());
         }
         assert_eq!(seen[0], 1);
@@ -161,7 +293,7 @@ mod tests {
         assert_eq!(seen[50], 0);
         let mut ips = Ips::new(Level::Level1, 270.0);
         for n in 0..90 {
-            ips.schedule(true, 3, 1.0);
+            ips.schedule(true, 3, WARM_K, 1.0);
             assert_eq!(
                 ips.active_zones().count_ones(),
                 2,
@@ -170,21 +302,21 @@ mod tests {
         }
         let mut ips = Ips::new(Level::Level1, 270.0);
         for n in 0..90 {
-            ips.schedule(true, 2, 1.0);
+            ips.schedule(true, 2, WARM_K, 1.0);
             assert_eq!(
                 ips.active_zones().count_ones(),
                 1,
                 "moderate: one zone at {n}"
             );
         }
-        ips.schedule(true, 0, 1.0);
+        ips.schedule(true, 0, WARM_K, 1.0);
         assert_eq!(ips.on, [false; 4]);
     }
 
     #[test]
     fn mat_time_constant_and_resistance() {
         let mut ips = Ips::new(Level::Level2, 270.0);
-        ips.schedule(true, 2, 0.0);
+        ips.schedule(true, 2, WARM_K, 0.0);
         let mut x = [253.0; 4];
         let h = 0.01;
         let mut dx = [0.0; 4];

@@ -15,7 +15,7 @@
 //! # Ok(()) }
 //! ```
 
-use crate::channels::{ECS_MODE_COUNT, SHEDDABLE_COUNT, SheddableChannel};
+use crate::channels::{ECS_MODE_COUNT, EcsMode, SHEDDABLE_COUNT, SheddableChannel};
 
 /// Shortest time between two changes of one SSPC command that the firmware
 /// accepts in a configuration: SSPC datasheets (DDC SSP-21116, Sensitron)
@@ -246,10 +246,22 @@ pub struct EmsConfig {
     /// 50 kW peak = strips + two zones (the split of the plant emulator).
     pub nominal_kw: [f32; SHEDDABLE_COUNT],
     /// Power cap of each ECS mode, FULL first, for the predictive raise check.
-    /// Default 75, 63.75, 54, 46.5, 39.75 kW: 75 kW (Table 3) times the flow
-    /// fraction of each mode in the plant emulator's ECS (1.00, 0.85, 0.72,
-    /// 0.62, 0.53); paper 3.1: the low-frequency action removes up to 35 kW.
+    /// Default 75, 64.5, 55.3, 48.3, 42 kW: the ECS's declared mode powers,
+    /// auxiliaries (fans, controllers: 4.8 kW) that do not scale with flow
+    /// plus the compressors at the flow fraction of each mode (1.00, 0.85,
+    /// 0.72, 0.62, 0.53) of the 70.2 kW they draw at full flow, 75 kW in all
+    /// (Table 3); paper 3.1: the low-frequency action removes up to 35 kW
+    /// (33 kW at MIN).
     pub ecs_mode_cap_kw: [f32; ECS_MODE_COUNT],
+    /// The lowest ECS mode the low-frequency action commands to make room for
+    /// shed loads. A lower mode only when the overload has persisted
+    /// `ecs_persist_us` with the high-frequency action exhausted (every
+    /// sheddable channel at its floor or drawing nothing). Default ECO3 (about 48 kW, the paper's "about
+    /// 50 kW"): 0.62 of full flow is the FAR 25.831(a) normal-operation
+    /// fresh-air minimum (0.25 kg/min per occupant, 94 on board = 0.39 kg/s
+    /// of the 0.63 kg/s full flow); MIN (0.53) is below it, a reserve for
+    /// peaks the loads cannot cover. `EcsMode::Min` disables the floor.
+    pub ecs_comfort_floor: EcsMode,
     /// The load assumed when the total cannot be measured or estimated
     /// (generator stale and an SSPC card stale, or generator unavailable).
     /// Default 158 kW (Table 3 total peak). At least the threshold.
@@ -288,7 +300,8 @@ impl Default for EmsConfig {
             priority: PriorityOrder::default(),
             ips_min_fraction: 0.5,
             nominal_kw: [3.0, 2.0, 1.0, 20.0, 15.0, 15.0, 15.0],
-            ecs_mode_cap_kw: [75.0, 63.75, 54.0, 46.5, 39.75],
+            ecs_mode_cap_kw: [75.0, 64.5, 55.3, 48.3, 42.0],
+            ecs_comfort_floor: EcsMode::Eco3,
             worst_case_load_kw: 158.0,
             epgs_loss_kw: 2.0,
             voltage_range_v: (0.0, 400.0),

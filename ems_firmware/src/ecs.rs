@@ -6,7 +6,9 @@
 //! - Lower one step when the pressure (overload, or loads shed without
 //!   restore margin) has persisted for `ecs_persist_us`, the last change is
 //!   `ecs_dwell_us` old, the ECS runs the commanded mode (the previous step
-//!   has taken effect), neither flag is set, and the next mode is allowed.
+//!   has taken effect), neither flag is set, and the next mode is allowed;
+//!   below `ecs_comfort_floor` only when an overload has persisted
+//!   `ecs_persist_us` with the high-frequency action exhausted.
 //! - Raise one step when nothing is shed, the margin has held for
 //!   `ecs_raise_dwell_us`, the last restore is a restore dwell old, the last
 //!   change is `ecs_dwell_us` old; the predictive strategy also requires the
@@ -37,6 +39,10 @@ pub(crate) struct EcsContext<'a> {
     pub running_step_kw: f32,
     /// Overload, or loads shed without margin to restore them.
     pub pressure: bool,
+    /// Overload now (measured or predicted).
+    pub overload: bool,
+    /// The high-frequency action has nothing left to fade.
+    pub hf_exhausted: bool,
     /// Number of channels below full supply that block a raise (paper: all;
     /// predictive: those that draw, not idle channels the guard pre-faded).
     pub shed_count: u8,
@@ -54,6 +60,8 @@ pub(crate) struct EcsControl {
     cmd: EcsMode,
     last_change: Option<u64>,
     pressure_since: Option<u64>,
+    /// Since when the overload has lasted with the high-frequency action exhausted.
+    exhausted_since: Option<u64>,
     changes: u32,
 }
 
@@ -95,6 +103,11 @@ impl EcsControl {
         } else {
             None
         };
+        self.exhausted_since = if ctx.overload && ctx.hf_exhausted {
+            self.exhausted_since.or(Some(ctx.mono_us))
+        } else {
+            None
+        };
         if !ctx.health.ecs.is_ok() {
             return; // frozen: the flags cannot be read
         }
@@ -117,7 +130,17 @@ impl EcsControl {
             .is_some_and(|t| ctx.mono_us.saturating_sub(t) >= u64::from(cfg.ecs_persist_us));
         if persisted && !ecs.stall_margin_low && !ecs.cabin_temp_oor && ecs.actual_mode == self.cmd
         {
-            if let Some(next) = self.cmd.lower().filter(|m| *m <= ecs.min_mode_allowed) {
+            // Below the comfort floor only for an overload the loads cannot
+            // cover, persisting (an actuator transient does not count).
+            let beyond_ok = self
+                .exhausted_since
+                .is_some_and(|t| ctx.mono_us.saturating_sub(t) >= u64::from(cfg.ecs_persist_us));
+            if let Some(next) = self
+                .cmd
+                .lower()
+                .filter(|m| *m <= ecs.min_mode_allowed)
+                .filter(|m| *m <= cfg.ecs_comfort_floor || beyond_ok)
+            {
                 self.set(ctx, log, next, EventKind::EcsLower(next));
                 // The pressure must persist again before the next step.
                 self.pressure_since = Some(ctx.mono_us);

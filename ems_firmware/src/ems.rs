@@ -195,6 +195,8 @@ impl Ems {
             pending_kw,
             running_step_kw,
             pressure: shed_wanted || (active_shed > 0 && !restore_possible),
+            overload: shed_wanted,
+            hf_exhausted: self.shedder.exhausted(&shed_ctx),
             shed_count: blocking,
             margin_held_us,
             last_restore: self.shedder.last_restore(),
@@ -425,6 +427,29 @@ mod tests {
     }
 
     #[test]
+    fn the_ecs_stops_at_the_comfort_floor_unless_the_loads_cannot_cover_the_overload() {
+        let mut b = paper();
+        // Overload for 1 s: everything sheddable goes to its floor (7 channels,
+        // 50 ms apart), the ECS starts down.
+        b.run(120.0, 1.5);
+        assert_eq!(b.out.status.shed_level, 7);
+        // Loads shed, no overload, no margin (102 kW): pressure, but not beyond ECO3.
+        let out = b.run(102.0, 60.0);
+        assert_eq!(out.ecs_mode, EcsMode::Eco3, "the comfort floor");
+        // Overload with the high-frequency action exhausted: MIN.
+        let out = b.run(110.0, 11.0);
+        assert_eq!(out.ecs_mode, EcsMode::Min, "the reserve below the floor");
+        // Without the floor the loads alone take it to MIN.
+        let mut b = Bench::new(EmsConfig {
+            ecs_comfort_floor: EcsMode::Min,
+            ..EmsConfig::default()
+        });
+        b.run(120.0, 1.5);
+        let out = b.run(102.0, 60.0);
+        assert_eq!(out.ecs_mode, EcsMode::Min);
+    }
+
+    #[test]
     fn the_ecs_flags_stop_the_low_frequency_action() {
         for flag in 0..3 {
             let mut b = paper();
@@ -481,16 +506,16 @@ mod tests {
         // Between threshold - hysteresis and the threshold: hold.
         let out = b.run(102.0, 5.0);
         assert_eq!(out.status.shed_level, 7);
-        // Margin: one channel per 2 s, the last shed first.
-        let out = b.run(90.0, 1.9);
+        // Margin (room for every restore: 80 + 15 < 100): one channel per 2 s, the last shed first.
+        let out = b.run(80.0, 1.9);
         assert_eq!(out.status.shed_level, 7, "margin must hold 2 s");
         assert_eq!(out.status.state, EmsState::Restoring);
-        let out = b.run(90.0, 0.2);
+        let out = b.run(80.0, 0.2);
         assert_eq!(out.status.shed_level, 6);
         assert_eq!(out.supply.get(S::IpsParting), SupplyFraction::FULL);
-        let out = b.run(90.0, 1.7);
+        let out = b.run(80.0, 1.7);
         assert_eq!(out.status.shed_level, 6);
-        let out = b.run(90.0, 13.0);
+        let out = b.run(80.0, 13.0);
         assert_eq!(out.status.shed_level, 0);
         let restores: Vec<S> = b
             .ems
@@ -503,6 +528,27 @@ mod tests {
         let mut expected: Vec<S> = b.ems.config().priority.iter().collect();
         expected.reverse();
         assert_eq!(restores, expected);
+    }
+
+    #[test]
+    fn the_paper_restores_only_what_fits_under_the_hysteresis() {
+        let mut b = paper();
+        b.run(120.0, 0.5);
+        assert_eq!(b.out.status.shed_level, 7);
+        // 90 kW: 10 kW of room. The IPS channels (15 kW strips, 11.25 kW
+        // zones from 50 %) do not fit; A, B, C (1-3 kW) do.
+        let out = b.run(90.0, 30.0);
+        assert_eq!(out.status.shed_level, 4);
+        for ch in [S::IpsParting, S::IpsZone1, S::IpsZone2, S::IpsZone3] {
+            assert_eq!(
+                out.supply.get(ch),
+                SupplyFraction::saturating(0.5),
+                "{ch:?}"
+            );
+        }
+        for ch in [S::Ife, S::EquipFurn, S::IntLights] {
+            assert_eq!(out.supply.get(ch), SupplyFraction::FULL, "{ch:?}");
+        }
     }
 
     #[test]
@@ -520,7 +566,7 @@ mod tests {
     fn a_stale_generator_holds_safe_on_the_channel_sum_and_recovers() {
         let mut b = paper();
         b.run(120.0, 0.5);
-        b.run(90.0, 1.0);
+        b.run(80.0, 1.0);
         assert_eq!(b.out.status.shed_level, 7);
         // Samples stop: the sample time freezes.
         let frozen = b.inputs.generator.sample_time_us;
@@ -545,7 +591,7 @@ mod tests {
                 .any(|e| e.kind == EventKind::Degraded(InputGroup::Generator, InputHealth::Stale))
         );
         // Samples return: recovered, restored later.
-        let out = b.run(90.0, 20.0);
+        let out = b.run(80.0, 20.0);
         assert_eq!(out.status.health.generator, InputHealth::Ok);
         assert_eq!(out.status.shed_level, 0);
         assert!(
@@ -732,13 +778,13 @@ mod tests {
         b.run(120.0, 15.0);
         assert_eq!(b.out.ecs_mode, EcsMode::Eco2);
         // 84 kW: everything restored (the largest, 15 kW, fits under 100 kW),
-        // but Eco1 would add up to 63.75 - 54 = 9.75 kW, plus the 8 kW reserve.
+        // but Eco1 would add up to 64.5 - 55.3 = 9.2 kW, plus the 8 kW reserve.
         b.inputs.ecs.power_kw = 54.0;
         let out = b.run(84.0, 120.0);
         assert_eq!(out.status.shed_level, 0);
-        assert_eq!(out.ecs_mode, EcsMode::Eco2, "84 + 9.75 + 8 > 100");
+        assert_eq!(out.ecs_mode, EcsMode::Eco2, "84 + 9.2 + 8 > 100");
         let out = b.run(80.0, 60.0);
-        assert!(out.ecs_mode < EcsMode::Eco2, "80 + 9.75 + 8 <= 100");
+        assert!(out.ecs_mode < EcsMode::Eco2, "80 + 9.2 + 8 <= 100");
     }
 
     #[test]

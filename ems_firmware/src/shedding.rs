@@ -133,12 +133,39 @@ impl Shedder {
         nominal
     }
 
+    /// What restoring `ch` to full supply adds when its load draws (kW):
+    /// its full power (measured through its command, else nominal) times
+    /// `1 - f^2` (resistive load at supply fraction `f`).
+    fn restore_increase_kw(&self, ctx: &ShedContext<'_>, ch: SheddableChannel) -> f32 {
+        let f = self.supply.get(ch).get();
+        (self.full_power_kw(ctx, ch) * (1.0 - f * f)).max(0.0)
+    }
+
     fn restore_timing_ok(&self, ctx: &ShedContext<'_>) -> bool {
         let dwell = u64::from(ctx.cfg.restore_dwell_us);
         ctx.restore_allowed
             && ctx.margin_held_us >= dwell
             && since(ctx.mono_us, self.last_restore) >= dwell
             && since(ctx.mono_us, self.last_shed) >= dwell
+    }
+
+    /// Whether the high-frequency action has nothing left to fade: every
+    /// sheddable channel is at its floor, or cannot be faded (off, tripped,
+    /// failed), or draws under 10 % of its nominal power at its command (an
+    /// idle de-icing zone). A channel of a degraded card is assumed to draw.
+    pub(crate) fn exhausted(&self, ctx: &ShedContext<'_>) -> bool {
+        ctx.cfg.priority.iter().all(|ch| {
+            let cmd = self.supply.get(ch);
+            if cmd <= floor_of(ctx.cfg, ch) {
+                return true;
+            }
+            if !ctx.health.of_card(ch.channel().card()).is_ok() {
+                return false;
+            }
+            let m = ctx.inputs.load(ch.channel());
+            let f = cmd.get();
+            !m.state.can_shed() || m.power_kw < 0.1 * nominal_kw(ctx.cfg, ch) * f * f
+        })
     }
 
     /// The paper's high-frequency action: while overloaded, one channel per
@@ -161,10 +188,15 @@ impl Shedder {
                 self.last_shed = Some(ctx.mono_us);
             }
         } else if self.restore_timing_ok(ctx) {
-            let next =
-                ctx.cfg.priority.iter().rev().find(|&ch| {
-                    self.supply.get(ch) < SupplyFraction::FULL && self.dwell_ok(ctx, ch)
-                });
+            // Paper 3.2: the loads are re-energised when the reduction is
+            // enough to restore them: a channel only if its estimated
+            // increase keeps the total under `threshold - hysteresis`.
+            let room = ctx.cfg.threshold_kw - ctx.cfg.hysteresis_kw - ctx.predicted_kw;
+            let next = ctx.cfg.priority.iter().rev().find(|&ch| {
+                self.supply.get(ch) < SupplyFraction::FULL
+                    && self.dwell_ok(ctx, ch)
+                    && self.restore_increase_kw(ctx, ch) <= room
+            });
             if let Some(ch) = next
                 && self.change(ctx, log, ch, SupplyFraction::FULL)
             {

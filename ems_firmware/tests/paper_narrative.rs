@@ -83,9 +83,9 @@ const PREDICTIVE_BEATS: &[Beat] = &[
         holds: |s, _| s.ecs_kw < 70.0,
     },
     Beat {
-        what: "the loads re-energised (all at full supply)",
+        what: "the loads that draw re-energised (idle zones may stay pre-faded)",
         within_s: 120.0,
-        holds: |s, _| s.out.status.shed_level == 0,
+        holds: |s, _| s.drawing_shed == 0,
     },
 ];
 

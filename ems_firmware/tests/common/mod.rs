@@ -19,7 +19,7 @@ pub const IPS_ON_S: f64 = 150.0;
 /// First flight-control manoeuvre.
 pub const FCS_FIRST_S: f64 = 160.0;
 /// ECS power caps per mode (kW): 75 kW times the plant emulator's mode flow fractions.
-pub const ECS_CAP_KW: [f64; 5] = [75.0, 63.75, 54.0, 46.5, 39.75];
+pub const ECS_CAP_KW: [f64; 5] = [75.0, 64.5, 55.3, 48.3, 42.0];
 /// ECS first-order lag (s).
 pub const ECS_TAU_S: f64 = 5.0;
 
@@ -35,6 +35,9 @@ pub struct Snap {
     pub out: EmsOutputs,
     /// The ECS mode command of the period before.
     pub prev_ecs_mode: EcsMode,
+    /// Sheddable channels below full supply whose load draws now (an idle
+    /// de-icing zone pre-faded by the predictive guard does not count).
+    pub drawing_shed: u8,
 }
 
 impl Snap {
@@ -267,8 +270,13 @@ pub fn run(config: EmsConfig, end_s: f64) -> (Vec<Snap>, Figures) {
             }
             let prev_ecs_mode = plant.ecs_mode;
             plant.apply(&out);
+            let drawing_shed = SheddableChannel::ALL
+                .iter()
+                .filter(|c| out.supply.get(**c).get() < 1.0 && demand_kw(c.channel(), t) > 0.0)
+                .count() as u8;
             snaps.push(Snap {
                 prev_ecs_mode,
+                drawing_shed,
                 t_s: t,
                 total_kw: plant.total_kw,
                 peak_kw: peak_in_period,

@@ -323,3 +323,25 @@ fn loader_errors_name_file_field_expected() {
     assert!(e.contains("missing.toml"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The second scenario (scenarios/mild.toml) loads and runs; its own
+/// story, not the paper's: first crossing at the light icing onset (190 s),
+/// a lower peak (long severe icing without the go-around coincidence).
+#[test]
+fn mild_scenario_loads_and_differs_from_the_paper() {
+    let scen = Scenario::load(root().join("scenarios/mild.toml")).expect("mild scenario loads");
+    let o = RunOptions {
+        init: Init::Trim,
+        trace_period_s: Some(1.0),
+        ..RunOptions::default()
+    };
+    let r = run_scenario(&scen, &mut NoEms, &o, None).unwrap();
+    let s = &r.summary;
+    let crossing = s.first_threshold_crossing_s.expect("crosses 105 kW");
+    assert!((crossing - 190.0).abs() < 1.0, "first crossing {crossing}");
+    assert!(
+        (135.0..150.0).contains(&s.peak_power_kw),
+        "peak {}",
+        s.peak_power_kw
+    );
+}

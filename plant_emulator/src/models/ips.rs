@@ -43,7 +43,7 @@ pub struct Ips {
     /// Heaters commanded on by the IPS controller: parting, zone 1..3.
     pub on: [bool; 4],
     /// Time the parting strips have been heating in this icing encounter
-    /// (counts up to the warm-up time), s.
+    /// (counts up to the warm-up time, then latched at `WARMUP_MAX_S`), s.
     pub warm_s: f64,
     /// Icing severity seen.
     pub icing: u8,
@@ -119,6 +119,10 @@ impl Ips {
             self.warm_s += dt_s;
             return;
         }
+        // Warm: latched for the rest of the encounter (a colder recovery
+        // temperature later, climbing or slowing down, does not make the
+        // running strips cold again).
+        self.warm_s = WARMUP_MAX_S;
         let period = if self.icing == 1 {
             6.0 * ZONE_ON_S
         } else {
@@ -234,6 +238,22 @@ mod tests {
         ips.schedule(true, 0, COLD_K, 1.0);
         ips.schedule(true, 2, COLD_K, 0.02);
         assert_eq!(ips.active_zones(), 0, "cold again after icing stopped");
+    }
+
+    /// Regression: the warm-up grows when the recovery temperature falls
+    /// (climb, lower speed); once warm the strips stay warm.
+    #[test]
+    fn warm_strips_stay_warm_when_the_recovery_temperature_falls() {
+        let dt = 0.02;
+        let mut ips = Ips::new(Level::Level1, 270.0);
+        let mut t_rec = COLD_K;
+        for n in 0..3000 {
+            ips.schedule(true, 2, t_rec, dt);
+            if n > 1000 {
+                assert_eq!(ips.active_zones().count_ones(), 1, "frame {n}");
+                t_rec -= 0.001; // -2 K over the run
+            }
+        }
     }
 
     /// Regression: light -> moderate during the light cycle's dwell fell

@@ -47,6 +47,10 @@ pub struct Ips {
     pub warm_s: f64,
     /// Icing severity seen.
     pub icing: u8,
+    /// Severe icing entered with no zone heating: the slot in which the
+    /// controller heats only the first zone of the pair (zones are switched
+    /// on one at a time, never two at once).
+    pub stagger_slot: Option<usize>,
 }
 
 impl Ips {
@@ -60,6 +64,7 @@ impl Ips {
             warm_s: 0.0,
             on: [false; 4],
             icing: 0,
+            stagger_slot: None,
         }
     }
 
@@ -109,6 +114,7 @@ impl Ips {
         if self.icing == 0 {
             self.cycle_s = 0.0;
             self.warm_s = 0.0;
+            self.stagger_slot = None;
             self.on = [false; 4];
             return;
         }
@@ -140,9 +146,22 @@ impl Ips {
             }
             2 => on[1 + slot % 3] = true,
             _ => {
-                on[1 + slot % 3] = true;
+                // A pair from no zone heating would be two switch-ons at
+                // once: for the rest of this slot only the pair's second zone
+                // heats (the one that carries on into the next pair), so the
+                // next slot boundary adds one zone.
                 on[1 + (slot + 1) % 3] = true;
+                if self.active_zones() == 0 && self.stagger_slot.is_none() {
+                    self.stagger_slot = Some(slot);
+                }
+                if self.stagger_slot != Some(slot) {
+                    self.stagger_slot = None;
+                    on[1 + slot % 3] = true;
+                }
             }
+        }
+        if self.icing < 3 {
+            self.stagger_slot = None;
         }
         self.on = on;
         self.cycle_s += dt_s;
@@ -276,15 +295,49 @@ mod tests {
                 "moderate restarts at zone 1 (dwell {dwell_s} s)"
             );
         }
-        // light -> severe and back keep at most two zones, severe exactly two
+        // light -> severe and back keep at most two zones; severe from the
+        // light dwell (no zone on) heats zone 2 alone for its first slot (the
+        // second of the pair (1, 2), which carries on into (2, 3)), then pairs
         let seen = zones(WARM_K, dt, &[(1, 50.0), (3, 45.0), (1, 10.0), (2, 10.0)]);
         assert!(seen.iter().all(|z| z.count_ones() <= 2));
         let k = (50.0 / dt).round() as usize;
+        let slot = (ZONE_ON_S / dt).round() as usize;
+        assert!(seen[k..k + slot].iter().all(|z| *z == 0b10));
+        // (one frame of margin at the slot boundary: the cycle time is a sum of 20 ms steps)
         assert!(
-            seen[k..k + (45.0 / dt) as usize]
+            seen[k + slot + 1..k + 3 * slot]
                 .iter()
                 .all(|z| z.count_ones() == 2)
         );
+    }
+
+    /// The zones heating grow by at most one between two controller steps
+    /// (a bus step of at most one zone, 15 kW), whatever the severity
+    /// history, the icing onset included (the strips, then one zone). A
+    /// rotation (one zone off, the next on) at the same step is allowed.
+    #[test]
+    fn zones_heating_grow_by_one_at_a_time() {
+        let dt = 0.02;
+        let histories: [&[(u8, f64)]; 4] = [
+            &[(3, 60.0)],
+            &[(1, 50.0), (3, 60.0)],
+            &[(2, 20.0), (1, 30.0), (3, 40.0), (2, 20.0), (3, 30.0)],
+            &[(1, 47.0), (3, 1.0), (1, 5.0), (3, 60.0)],
+        ];
+        for (h, history) in histories.iter().enumerate() {
+            for t_rec in [COLD_K, WARM_K] {
+                let seen = zones(t_rec, dt, history);
+                for (n, w) in seen.windows(2).enumerate() {
+                    let grown = w[1].count_ones() as i32 - w[0].count_ones() as i32;
+                    assert!(
+                        grown <= 1,
+                        "history {h}, frame {n}: {:#b} -> {:#b}",
+                        w[0],
+                        w[1]
+                    );
+                }
+            }
+        }
     }
 
     #[test]
@@ -314,10 +367,12 @@ mod tests {
         let mut ips = Ips::new(Level::Level1, 270.0);
         for n in 0..90 {
             ips.schedule(true, 3, WARM_K, 1.0);
+            // from nothing: the first zone alone for the first slot, then pairs
+            let want = if n < 15 { 1 } else { 2 };
             assert_eq!(
                 ips.active_zones().count_ones(),
-                2,
-                "severe: two zones at {n}"
+                want,
+                "severe: zones at {n}"
             );
         }
         let mut ips = Ips::new(Level::Level1, 270.0);

@@ -295,9 +295,126 @@ pub fn cabin_png(
     render(file, (1400, 1000), title, &panels, 2)
 }
 
+/// One distribution of `timing.png`: a label and histogram bins `(upper edge us, count)`.
+pub struct Distribution {
+    /// Legend label (with its percentiles, for a reader).
+    pub label: String,
+    /// Bins of equal width from 0 us.
+    pub bins: Vec<(f64, u64)>,
+}
+
+/// One panel of `timing.png`.
+pub struct TimingPanel {
+    /// Panel title.
+    pub title: String,
+    /// Right end of the x axis, us (the last bin holds everything above).
+    pub x_max_us: f64,
+    /// The distributions drawn over each other.
+    pub series: Vec<Distribution>,
+}
+
+/// `timing.png`: latency histograms of a real-time run (frames per bin on a log scale
+/// against microseconds), one panel per figure: wake-up lateness against cyclictest,
+/// compute, reaction.
+pub fn timing_png(panels: &[TimingPanel], title: &str, file: &Path) -> Result<(), PlotError> {
+    if panels.is_empty() {
+        return Err(PlotError::Empty);
+    }
+    let colors = [C1, C2, C3, C4, C5, C6];
+    let root = BitMapBackend::new(file, (1400, 420 * panels.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw_err(file, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| draw_err(file, e))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let y_max = panel
+            .series
+            .iter()
+            .flat_map(|d| d.bins.iter().map(|b| b.1))
+            .max()
+            .unwrap_or(1)
+            .max(1) as f64
+            * 3.0;
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0f64..panel.x_max_us, (0.5f64..y_max).log_scale())
+            .map_err(|e| draw_err(file, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("latency [us] (last bin: everything above)")
+            .y_desc("frames per bin")
+            .draw()
+            .map_err(|e| draw_err(file, e))?;
+        for (i, d) in panel.series.iter().enumerate() {
+            let color = colors[i % colors.len()];
+            let w = d.bins.first().map_or(1.0, |b| b.0);
+            // A step outline of the histogram; empty bins drop to the axis.
+            let mut pts = Vec::with_capacity(d.bins.len() * 2);
+            for &(hi, n) in &d.bins {
+                let y = if n == 0 { 0.5 } else { n as f64 };
+                pts.push((hi - w, y));
+                pts.push((hi, y));
+            }
+            chart
+                .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                .map_err(|e| draw_err(file, e))?
+                .label(d.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| draw_err(file, e))?;
+    }
+    root.present().map_err(|e| draw_err(file, e))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn draws_timing_histograms() {
+        let bins = |peak: f64| -> Vec<(f64, u64)> {
+            (1..=100)
+                .map(|i| {
+                    let x = i as f64 * 10.0;
+                    (x, (1e4 * (-(x - peak).powi(2) / 2e3).exp()) as u64)
+                })
+                .collect()
+        };
+        let panels = [TimingPanel {
+            title: "wake-up lateness".into(),
+            x_max_us: 1000.0,
+            series: vec![
+                Distribution {
+                    label: "ours".into(),
+                    bins: bins(50.0),
+                },
+                Distribution {
+                    label: "cyclictest".into(),
+                    bins: bins(40.0),
+                },
+            ],
+        }];
+        let dir = std::env::temp_dir().join(format!("aea-report-timing-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("timing.png");
+        timing_png(&panels, "timing", &f).unwrap();
+        assert!(std::fs::metadata(&f).unwrap().len() > 1000);
+        assert!(matches!(timing_png(&[], "t", &f), Err(PlotError::Empty)));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn draws_both_figures_from_a_synthetic_trace() {

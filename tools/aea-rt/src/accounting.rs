@@ -181,9 +181,33 @@ pub enum OverrunCause {
     LateWakeup,
 }
 
+/// One overrun, as kept in [`FrameStats::overrun_log`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct OverrunRecord {
+    /// Frame index on the loop's deadline grid.
+    pub index: u64,
+    /// How late the frame started, ns.
+    pub lateness_ns: u64,
+    /// Wall-clock compute, ns.
+    pub compute_ns: u64,
+    /// CPU time, ns.
+    pub cpu_ns: u64,
+    /// The frame slept to its deadline (false: catch-up).
+    pub slept: bool,
+    /// Compute-caused (else the OS's doing).
+    pub compute_caused: bool,
+}
+
+/// Overruns kept in the log, first come (a fixed array: no allocation).
+pub const OVERRUN_LOG: usize = 32;
+
 /// Every frame's figures of one loop.
 #[derive(Debug, Clone, Default)]
 pub struct FrameStats {
+    /// The first [`OVERRUN_LOG`] overruns caused by the OS, and the slots used.
+    pub overrun_log: ([OverrunRecord; OVERRUN_LOG], usize),
+    /// The first [`OVERRUN_LOG`] compute-caused overruns, and the slots used.
+    pub overrun_log_compute: ([OverrunRecord; OVERRUN_LOG], usize),
     /// Frames run.
     pub frames: u64,
     /// Wake-up lateness of frames that slept (wake-up time minus deadline), ns.
@@ -215,6 +239,19 @@ impl FrameStats {
         Self::default()
     }
 
+    /// Keeps an overrun in the log while there is room.
+    pub fn log_overrun(&mut self, r: OverrunRecord) {
+        let (log, n) = if r.compute_caused {
+            &mut self.overrun_log_compute
+        } else {
+            &mut self.overrun_log
+        };
+        if *n < OVERRUN_LOG {
+            log[*n] = r;
+            *n += 1;
+        }
+    }
+
     /// Overruns of either cause.
     pub fn overruns(&self) -> u64 {
         self.overruns_compute + self.overruns_late_wakeup
@@ -231,6 +268,14 @@ impl FrameStats {
             "frames_caught_up": self.frames_caught_up,
             "frames_skipped": self.frames_skipped,
             "wakeups_over_period": self.wakeups_over_period,
+            "overrun_log": self.overrun_log_compute.0[..self.overrun_log_compute.1].iter().chain(self.overrun_log.0[..self.overrun_log.1].iter()).map(|r| json!({
+                "frame": r.index,
+                "lateness_us": r.lateness_ns as f64 / 1000.0,
+                "compute_us": r.compute_ns as f64 / 1000.0,
+                "cpu_us": r.cpu_ns as f64 / 1000.0,
+                "slept": r.slept,
+                "cause": if r.compute_caused { "compute" } else { "late_wakeup" },
+            })).collect::<Vec<_>>(),
             "compute_us": self.compute.dist().to_json(),
             "compute_cpu_us": self.compute_cpu.dist().to_json(),
             "wakeup_lateness_us": self.wakeup_lateness.dist().to_json(),

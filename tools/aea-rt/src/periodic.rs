@@ -233,6 +233,14 @@ impl Periodic {
             OverrunCause::Compute => self.stats.overruns_compute += 1,
             OverrunCause::LateWakeup => self.stats.overruns_late_wakeup += 1,
         }
+        self.stats.log_overrun(crate::accounting::OverrunRecord {
+            index: f.index,
+            lateness_ns: f.lateness_ns(),
+            compute_ns: compute,
+            cpu_ns: cpu,
+            slept: f.slept,
+            compute_caused: cause == OverrunCause::Compute,
+        });
         self.backlog = Some(cause);
         Some(cause)
     }

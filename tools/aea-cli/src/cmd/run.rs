@@ -547,14 +547,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         }
     };
     let (base_stats, base_rows) = baseline(&scen, args.init, args.until)?;
+    let ems_json = (!lockstep)
+        .then(|| read_json(&out.join("ems.json")).ok())
+        .flatten();
+    let ct = match &cyclictest {
+        Some(Ok(r)) => Some(r),
+        _ => None,
+    };
     let timing = if lockstep {
         json!({"note": "lock-step: processes advance on the iceoryx2 clock; wall-clock deadlines do not apply"})
     } else {
-        let ems_json = read_json(&out.join("ems.json")).ok();
-        let ct = match &cyclictest {
-            Some(Ok(r)) => Some(r),
-            _ => None,
-        };
         timing_json(&plant_json, ems_json.as_ref(), ct, ct_priority)
     };
     let summary = summarise(
@@ -575,6 +577,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     )
     .map_err(|e| failed(format!("{}: {e}", out.display())))?;
     plots(&out, &scen, &rows, &base_rows, &summary)?;
+    if !lockstep {
+        timing_plot(&out, &plant_json, ems_json.as_ref(), ct).map_err(failed)?;
+    }
     print_summary(&out, &summary);
     Ok(())
 }
@@ -755,6 +760,76 @@ fn timing_json(
         "ems": e.map_or(Value::Null, without_hist),
         "reaction": reaction.map_or(Value::Null, without_hist),
     })
+}
+
+/// `timing.png`: wake-up lateness (ours and cyclictest's), compute, reaction.
+fn timing_plot(
+    out: &Path,
+    plant: &Value,
+    ems: Option<&Value>,
+    ct: Option<&aea_rt::cyclictest::CyclictestResult>,
+) -> Result<(), aea_report::PlotError> {
+    use aea_report::{Distribution, TimingPanel};
+    let p = plant.get("timing").filter(|v| !v.is_null());
+    let e = ems.and_then(|v| v.get("timing")).filter(|v| !v.is_null());
+    let dist = |label: &str, h: &aea_rt::LatencyHist, x_max: f64| {
+        let d = h.dist();
+        Distribution {
+            label: format!(
+                "{label}: p50 {:.0}, p99 {:.0}, p99.9 {:.0}, p99.99 {:.0}, max {:.0} us ({} samples)",
+                d.p50_us, d.p99_us, d.p999_us, d.p9999_us, d.max_us, d.count
+            ),
+            bins: h.bins(x_max, 200),
+        }
+    };
+    let hist = |v: Option<&Value>, k: &str| {
+        v.map_or_else(aea_rt::LatencyHist::new, |v| {
+            aea_rt::LatencyHist::from_pairs(&v["hist"][k])
+        })
+    };
+    let reaction = p.map(|v| &v["reaction"]);
+    let mut late = vec![
+        dist("plant loop", &hist(p, "wakeup_lateness_ns"), 2000.0),
+        dist("EMS loop", &hist(e, "wakeup_lateness_ns"), 2000.0),
+    ];
+    if let Some(c) = ct {
+        late.push(dist("cyclictest, same run", &c.hist, 2000.0));
+    }
+    let panels = [
+        TimingPanel {
+            title: "Wake-up lateness (1 ms frames, SCHED_FIFO)".into(),
+            x_max_us: 2000.0,
+            series: late,
+        },
+        TimingPanel {
+            title: "Frame compute (CPU time; wall clock includes preemption)".into(),
+            x_max_us: 1000.0,
+            series: vec![
+                dist("plant, CPU", &hist(p, "compute_cpu_ns"), 1000.0),
+                dist("EMS, CPU", &hist(e, "compute_cpu_ns"), 1000.0),
+                dist("plant, wall", &hist(p, "compute_ns"), 1000.0),
+            ],
+        },
+        TimingPanel {
+            title:
+                "Reaction: analog measurement published -> EMS command batch received by the plant"
+                    .into(),
+            x_max_us: 20_000.0,
+            series: vec![
+                dist("every batch", &hist(reaction, "reaction_ns"), 20_000.0),
+                dist(
+                    "shedding batches",
+                    &hist(reaction, "reaction_shed_ns"),
+                    20_000.0,
+                ),
+            ],
+        },
+    ];
+    aea_report::timing_png(
+        &panels,
+        "aea run --mode realtime: timing",
+        &out.join("timing.png"),
+    )
 }
 
 fn plots(

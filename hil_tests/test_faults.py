@@ -281,7 +281,9 @@ def hostile_lines(rig):
         finally:
             s.close()
     for line in [b"< open vcan0 >< rawmode >< send 7FF 9 1 2 3 4 5 6 7 8 9 >< send 12345 1 0 >< frame >",
-                 b"< send >< send zz 1 1 >< \x00\xff >< open vcan0 >< open vcan0 >< bcmmode >< add 1 x >"]:
+                 b"< send >< send zz 1 1 >< \x00\xff >< open vcan0 >< open vcan0 >< bcmmode >< add 1 x >",
+                 # A BCM interval near u64::MAX seconds once overflowed the bus thread's clock.
+                 b"< open vcan0 >< add 18446744073709551615 0 123 1 00 >< subscribe 0 18446744073709551615 20 >"]:
         s = socket.create_connection((rig.host, rig.port), timeout=2)
         try:
             s.recv(64)

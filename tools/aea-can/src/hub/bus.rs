@@ -194,6 +194,7 @@ impl Bus {
             let deadline = [
                 self.on_wire.as_ref().map(|w| w.finish),
                 self.jobs.iter().map(|j| j.due).min(),
+                self.faults.next_due(),
             ]
             .into_iter()
             .flatten()

@@ -496,7 +496,12 @@ impl Reader {
         let interval = |s: &str, us: &str| -> Result<Duration, String> {
             let s: u64 = s.parse().map_err(|_| format!("bad seconds '{s}'"))?;
             let us: u64 = us.parse().map_err(|_| format!("bad microseconds '{us}'"))?;
-            Ok(Duration::from_secs(s) + Duration::from_micros(us))
+            // Bounded: an interval near u64::MAX seconds overflowed `Instant + Duration`
+            // in the bus thread and took the whole segment down (found by fuzzing).
+            Duration::from_secs(s)
+                .checked_add(Duration::from_micros(us))
+                .filter(|d| *d <= MAX_BCM_INTERVAL)
+                .ok_or_else(|| format!("interval {s} s {us} us: expected at most one day"))
         };
         match cmd {
             "add" => {
@@ -564,6 +569,9 @@ impl Reader {
         }
     }
 }
+
+/// Longest BCM interval accepted (`add`, `subscribe`).
+pub(crate) const MAX_BCM_INTERVAL: Duration = Duration::from_secs(86_400);
 
 /// Sends on a client's queue without blocking; counts a drop when full.
 pub(crate) fn offer(sink: &Sink, out: Out) -> bool {

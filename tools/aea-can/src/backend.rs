@@ -46,6 +46,16 @@ pub trait CanBackend: Send {
     /// Puts one frame on the bus (blocks while the transmit queue is full).
     fn send(&mut self, frame: &CanFrame) -> Result<(), BackendIoError>;
 
+    /// Puts several frames on the bus, in order, as if by one `send` each.
+    ///
+    /// A node sends all of a time step's frames together; a backend whose
+    /// transport has a per-call cost (one TCP write per message for
+    /// socketcand) overrides this to pay it once per batch. On an error the
+    /// frames before the failing one have been sent.
+    fn send_batch(&mut self, frames: &[CanFrame]) -> Result<(), BackendIoError> {
+        frames.iter().try_for_each(|f| self.send(f))
+    }
+
     /// Waits up to `timeout` for a frame; `Ok(None)` when none came.
     fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<RxFrame>, BackendIoError>;
 
@@ -62,6 +72,9 @@ impl<B: CanBackend + ?Sized> CanBackend for Box<B> {
     }
     fn send(&mut self, frame: &CanFrame) -> Result<(), BackendIoError> {
         (**self).send(frame)
+    }
+    fn send_batch(&mut self, frames: &[CanFrame]) -> Result<(), BackendIoError> {
+        (**self).send_batch(frames)
     }
     fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<RxFrame>, BackendIoError> {
         (**self).recv_timeout(timeout)

@@ -110,6 +110,43 @@ pub fn order_is_kept<B: CanBackend, F: Fn() -> B>(open: &F) {
     }
 }
 
+/// A batch arrives as the same frames sent one by one would: every frame, in
+/// order, batches of 1 to 16 with mixed identifiers and lengths; the sender's
+/// transmit counter counts frames, not batches.
+pub fn batch_keeps_order<B: CanBackend, F: Fn() -> B>(open: &F) {
+    let (mut a, mut b) = (open(), open());
+    sync(&mut a, &mut b);
+    let tx0 = a.stats().tx_frames;
+    let mut sent = Vec::new();
+    for len in 1..=16u8 {
+        let batch: Vec<CanFrame> = (0..len)
+            .map(|i| {
+                let id = if i % 3 == 2 {
+                    CanId::Extended(0x1ABC_0000 | u32::from(len) << 8 | u32::from(i))
+                } else {
+                    CanId::Standard(0x100 + u16::from(len) * 16 + u16::from(i))
+                };
+                let data: Vec<u8> = (0..(i % 9)).map(|k| len ^ k).collect();
+                frame(id, &data)
+            })
+            .collect();
+        if let Err(e) = a.send_batch(&batch) {
+            panic!("{}: send_batch: {e}", a.name());
+        }
+        sent.extend(batch);
+    }
+    for (k, want) in sent.iter().enumerate() {
+        let got = must_recv(&mut b, &format!("batched frame #{k}"));
+        assert_eq!(&got.frame, want, "{}: batched frame #{k}", b.name());
+    }
+    assert_eq!(
+        a.stats().tx_frames - tx0,
+        sent.len() as u64,
+        "{}: tx_frames",
+        a.name()
+    );
+}
+
 /// The sender does not receive its own frames.
 pub fn sender_not_echoed<B: CanBackend, F: Fn() -> B>(open: &F) {
     let (mut a, mut b) = (open(), open());
@@ -237,6 +274,12 @@ macro_rules! conformance_suite {
             fn order_is_kept() {
                 if !skipped() {
                     $crate::conformance::order_is_kept(&$open)
+                }
+            }
+            #[test]
+            fn batch_keeps_order() {
+                if !skipped() {
+                    $crate::conformance::batch_keeps_order(&$open)
                 }
             }
             #[test]

@@ -210,6 +210,21 @@ impl CanBackend for SocketcandBackend {
         Ok(())
     }
 
+    /// One write for the whole batch: the socketcand protocol is a byte
+    /// stream, so `< send ... >` messages back to back are exactly what a
+    /// write per frame would have put on the socket.
+    fn send_batch(&mut self, frames: &[CanFrame]) -> Result<(), BackendIoError> {
+        self.out.clear();
+        for f in frames {
+            protocol::write_send(&mut self.out, f);
+        }
+        self.stream
+            .write_all(self.out.as_bytes())
+            .map_err(map_write_err)?;
+        self.stats.tx_frames += frames.len() as u64;
+        Ok(())
+    }
+
     fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<RxFrame>, BackendIoError> {
         let deadline = Instant::now() + timeout;
         loop {

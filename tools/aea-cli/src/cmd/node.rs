@@ -100,13 +100,10 @@ pub fn drain(
     Ok(n)
 }
 
-/// Sends frames, failing on the first transport error.
+/// Sends a step's frames as one batch, failing on the first transport error.
 pub fn send_all(bus: &mut dyn CanBackend, frames: &[CanFrame]) -> Result<(), CliError> {
-    for f in frames {
-        bus.send(f)
-            .map_err(|e| CliError::Failed(anyhow::anyhow!("CAN send: {e}")))?;
-    }
-    Ok(())
+    bus.send_batch(frames)
+        .map_err(|e| CliError::Failed(anyhow::anyhow!("CAN send: {e}")))
 }
 
 /// Prints the ready line a parent process waits for (no fixed sleeps anywhere).

@@ -38,7 +38,7 @@ use crate::models::ips::{self, Ips};
 use crate::models::other;
 use crate::models::sspc::Sspc;
 use crate::ode23::Ode23;
-use crate::ports::{Commands, Measurements, N_CHANNELS, N_SHEDDABLE, ch};
+use crate::ports::{Commands, Disturbances, Measurements, N_CHANNELS, N_SHEDDABLE, ch};
 use crate::scenario::{AircraftConfig, EnableTimes, Level, Levels, Scenario};
 
 /// Frame period, s.
@@ -271,6 +271,10 @@ pub struct Plant {
     last_cmd: Commands,
     next_enable_s: f64,
     l1_only: bool,
+    dist: Disturbances,
+    /// The generator's healthy current limit and on-line state (what `dist` scales).
+    i_lim_healthy_a: f64,
+    online_healthy: bool,
 }
 
 fn sspc_ratings(v_ref: f64) -> [f64; N_CHANNELS] {
@@ -347,7 +351,12 @@ impl Plant {
                 && [l.fcs, l.lgs, l.epgs, l.other]
                     .iter()
                     .all(|v| *v == Level::Level1),
+            dist: Disturbances::default(),
+            i_lim_healthy_a: 0.0,
+            online_healthy: false,
         };
+        p.i_lim_healthy_a = p.epgs.i_lim;
+        p.online_healthy = p.epgs.online;
         p.init_states();
         p.en = Enabled::at(&p.enable, 0.0);
         p.refresh();
@@ -486,6 +495,13 @@ impl Plant {
         };
         s.ecs = self.ecs.output(xe, env.t_rec_k, s.t_target_k);
         s.p_const[ch::ECS] = s.ecs.power_w;
+        if self.dist != Disturbances::default() {
+            for k in 0..N_CHANNELS {
+                let f = self.dist.load_scale[k].max(0.0);
+                s.g_unit[k] *= f;
+                s.p_const[k] *= f;
+            }
+        }
         let (g, p) = self.bus_totals(&s);
         s.bus = self.epgs.output(&x[lay.epgs..], g, p);
         s
@@ -673,7 +689,7 @@ impl Plant {
                 ch::ECS => en.ecs,
                 _ => en.fcs_lgs,
             };
-            let u = if !sys_on || !en.epgs {
+            let u = if !sys_on || !en.epgs || self.dist.sspc_open[k] {
                 0.0
             } else if k < N_SHEDDABLE {
                 cmd.supply_fraction[k]
@@ -1021,7 +1037,11 @@ impl Plant {
             c.power_kw = pw * 1e-3;
             c.current_a = self.sensors.current_a(k, pw / v.max(1.0));
             c.voltage_v = self.sensors.voltage_v(u * v);
-            c.state = sp.state();
+            c.state = if self.dist.sspc_open[k] {
+                crate::ports::SspcState::FailOpen
+            } else {
+                sp.state()
+            };
             c.supply_fraction = u;
         }
         self.last_load_w = total;
@@ -1059,6 +1079,29 @@ impl Plant {
     #[inline]
     pub fn measurements(&self) -> &Measurements {
         &self.meas
+    }
+
+    /// The physical faults in force.
+    pub fn disturbances(&self) -> &Disturbances {
+        &self.dist
+    }
+
+    /// Sets the physical faults from the next frame on (fault insertion).
+    /// Taking the generator off line resets its voltage regulator (the GCU
+    /// de-excites); bringing it back re-excites it from that reset state.
+    pub fn set_disturbances(&mut self, d: &Disturbances) {
+        if *d == self.dist {
+            return;
+        }
+        let was_online = self.epgs.online;
+        self.dist = *d;
+        self.epgs.online = self.online_healthy && d.gen_online;
+        self.epgs.i_lim = self.i_lim_healthy_a * d.gen_rating_fraction.clamp(0.0, 1.0);
+        if was_online && !self.epgs.online && self.levels.epgs == Level::Level2 {
+            self.x[self.lay.epgs + 2] = 0.0;
+        }
+        // Something changed: the fast path must not skip this frame's models.
+        self.last_cmd.ecs_mode = u8::MAX;
     }
 
     /// Incremented whenever the measurements (other than time and frame) are refreshed.

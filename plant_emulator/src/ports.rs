@@ -91,6 +91,36 @@ impl Default for Commands {
     }
 }
 
+/// Physical faults of the plant itself, set by a fault-insertion unit (test equipment),
+/// not by the EMS: what changes the physics, as opposed to a sensor or a card lying
+/// about it. The default is the healthy plant (no effect at all: same trace bit for bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disturbances {
+    /// The generator is on line (false: the engine or the GCU dropped it; its
+    /// regulator is reset, as a GCU re-excites from a soft start).
+    pub gen_online: bool,
+    /// Available fraction of the generator's rating (0..=1): a derated machine (a hot
+    /// winding, a lower shaft speed) whose current limit scales with it.
+    pub gen_rating_fraction: f64,
+    /// Per channel, the load's draw relative to its model (1 = nominal; 1.5 = a load
+    /// drawing 50 % above its budget: a heater mat with a shorted section, a seized pump).
+    pub load_scale: [f64; N_CHANNELS],
+    /// Per channel, the SSPC's switch failed open: no supply whatever the command,
+    /// essential channels included.
+    pub sspc_open: [bool; N_CHANNELS],
+}
+
+impl Default for Disturbances {
+    fn default() -> Self {
+        Disturbances {
+            gen_online: true,
+            gen_rating_fraction: 1.0,
+            load_scale: [1.0; N_CHANNELS],
+            sspc_open: [false; N_CHANNELS],
+        }
+    }
+}
+
 /// SSPC channel state (docs/channels.md value table).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u8)]

@@ -5,7 +5,7 @@
 //! The golden trace is regenerated with `AEA_BLESS=1 cargo test -p plant_emulator --test plant`.
 
 use plant_emulator::engine::{Plant, Solver};
-use plant_emulator::ports::{Commands, Controller, Measurements, NoEms, ch};
+use plant_emulator::ports::{Commands, Controller, Disturbances, Measurements, NoEms, ch};
 use plant_emulator::run::{Init, RunOptions, RunResult, TRACE_COLUMNS, run_scenario, write_trace};
 use plant_emulator::scenario::{Level, Levels, Scenario, ScenarioLoadError};
 use std::path::{Path, PathBuf};
@@ -344,4 +344,135 @@ fn mild_scenario_loads_and_differs_from_the_paper() {
         "peak {}",
         s.peak_power_kw
     );
+}
+
+// ------------------------------------------------------------ physical faults
+
+fn trimmed() -> Plant {
+    let mut p = Plant::new(&paper());
+    p.trim().expect("trims");
+    p
+}
+
+#[test]
+fn healthy_disturbances_change_nothing() {
+    let cmd = Commands::default();
+    let (mut a, mut b) = (trimmed(), trimmed());
+    b.set_disturbances(&Disturbances::default());
+    let t_end = a.t_s() + 2.0;
+    frames(&mut a, &cmd, t_end);
+    frames(&mut b, &cmd, t_end);
+    assert_eq!(a.measurements(), b.measurements());
+}
+
+#[test]
+fn generator_off_line_collapses_the_bus_and_re_excites_into_the_envelope() {
+    let cmd = Commands::default();
+    let mut p = trimmed();
+    let t0 = p.t_s();
+    let mut d = Disturbances {
+        gen_online: false,
+        ..Disturbances::default()
+    };
+    p.set_disturbances(&d);
+    frames(&mut p, &cmd, t0 + 0.05);
+    let m = p.measurements();
+    assert!(m.gen_voltage_v < 240.0, "{} V", m.gen_voltage_v);
+    assert!(!m.gen_available);
+    frames(&mut p, &cmd, t0 + 1.0);
+    d.gen_online = true;
+    p.set_disturbances(&d);
+    let t_on = p.t_s();
+    let mut v_max: f64 = 0.0;
+    let mut back = None;
+    while p.t_s() < t_on + 2.0 {
+        p.step_frame(&cmd);
+        let v = p.measurements().gen_voltage_v;
+        v_max = v_max.max(v);
+        if back.is_none() && (250.0..=280.0).contains(&v) {
+            back = Some(p.t_s() - t_on);
+        }
+    }
+    // MIL-STD-704F 270 VDC normal transient: at most 330 V; steady state 250-280 V.
+    assert!(v_max < 330.0, "{v_max} V");
+    let back = back.expect("back in the 250-280 V band");
+    assert!(back < 0.5, "{back} s");
+    let v = p.measurements().gen_voltage_v;
+    assert!((v - 270.0).abs() < 2.0, "{v} V");
+}
+
+#[test]
+fn a_derated_generator_current_limits_and_the_bus_droops() {
+    let cmd = Commands::default();
+    let mut p = trimmed();
+    let t0 = p.t_s();
+    frames(&mut p, &cmd, t0 + 0.01);
+    let i0 = p.measurements().gen_current_a;
+    // Healthy limit: 1.5 pu of 160 kW at 270 V. Derated so that it is 70 % of the
+    // current the loads draw now.
+    let i_lim = 1.5 * 160e3 / 270.0;
+    let fraction = 0.7 * i0 / i_lim;
+    p.set_disturbances(&Disturbances {
+        gen_rating_fraction: fraction,
+        ..Disturbances::default()
+    });
+    frames(&mut p, &cmd, t0 + 0.5);
+    let m = p.measurements();
+    // The GCU's limit is an integral action against the voltage loop: it settles
+    // (K_I / K_LIM) (V_ref - v) = 0.1 A/V above the limit (a droop characteristic).
+    let lim = fraction * i_lim;
+    let expected = lim + 0.1 * (270.0 - m.gen_voltage_v);
+    assert!(
+        (m.gen_current_a - expected).abs() < 0.03 * lim,
+        "{} A, limit {lim} A, expected {expected} A",
+        m.gen_current_a
+    );
+    assert!(m.gen_voltage_v < 250.0, "{} V", m.gen_voltage_v);
+    p.set_disturbances(&Disturbances::default());
+    frames(&mut p, &cmd, t0 + 1.5);
+    let v = p.measurements().gen_voltage_v;
+    assert!((v - 270.0).abs() < 2.0, "{v} V after the derating ends");
+}
+
+#[test]
+fn a_load_over_its_budget_draws_more_and_its_sspc_trips_on_i2t() {
+    use plant_emulator::ports::SspcState;
+    let cmd = Commands::default();
+    let mut p = trimmed();
+    let t0 = p.t_s();
+    let p0 = p.measurements().channels[ch::ECS].power_kw;
+    let mut d = Disturbances::default();
+    d.load_scale[ch::ECS] = 1.5;
+    p.set_disturbances(&d);
+    frames(&mut p, &cmd, t0 + 0.1);
+    let p1 = p.measurements().channels[ch::ECS].power_kw;
+    assert!((p1 / p0 - 1.5).abs() < 0.05, "{p0} -> {p1} kW");
+    // Avionics at 3x its budget (2 kW): 6 kW on a 2.5 kW channel, 2.4 pu: the I2t trips.
+    let mut d = Disturbances::default();
+    d.load_scale[ch::AVIONICS] = 3.0;
+    let mut p = trimmed();
+    p.set_disturbances(&d);
+    frames(&mut p, &cmd, t0 + 10.0);
+    assert_eq!(
+        p.measurements().channels[ch::AVIONICS].state,
+        SspcState::TripI2t
+    );
+}
+
+#[test]
+fn an_essential_sspc_failed_open_cuts_its_load_and_says_so() {
+    use plant_emulator::ports::SspcState;
+    let cmd = Commands::default();
+    let mut p = trimmed();
+    let t0 = p.t_s();
+    let mut d = Disturbances::default();
+    d.sspc_open[ch::FCS] = true;
+    p.set_disturbances(&d);
+    frames(&mut p, &cmd, t0 + 0.1);
+    let c = p.measurements().channels[ch::FCS];
+    assert_eq!(c.state, SspcState::FailOpen);
+    assert!(c.power_kw < 1e-6, "{} kW", c.power_kw);
+    p.set_disturbances(&Disturbances::default());
+    frames(&mut p, &cmd, t0 + 0.2);
+    assert!(p.measurements().channels[ch::FCS].power_kw > 1.0);
 }

@@ -118,7 +118,13 @@ impl Epgs {
         dx[0] = if i <= 0.0 && di < 0.0 { 0.0 } else { di };
         dx[1] = (i.max(0.0) - Self::load_current(v, g_s, p_w, self.v_ref)) / C_F;
         let mut dxr = KI * (self.v_ref - v) - K_LIM * (i - self.i_lim).max(0.0);
-        if (x[2] >= self.e_max && dxr > 0.0) || (x[2] <= 0.0 && dxr < 0.0) {
+        // Off line the GCU holds its regulator reset (no wind-up while de-excited).
+        if !self.online
+            || (x[2] >= self.e_max && dxr > 0.0)
+            // The current limit may pull the integrator below zero: the P term
+            // alone must not be able to push the EMF past the limit.
+            || (x[2] <= -self.e_max && dxr < 0.0)
+        {
             dxr = 0.0;
         }
         dx[2] = dxr;

@@ -212,6 +212,16 @@ impl PlantNode {
         }
     }
 
+    /// The physical faults for frame `k` (`Plant::set_disturbances`): the healthy
+    /// plant when no fault is in force.
+    pub fn disturbances(&mut self, k: u64) -> plant_emulator::ports::Disturbances {
+        if self.faults.any_active() {
+            self.faults.disturbances(k)
+        } else {
+            plant_emulator::ports::Disturbances::default()
+        }
+    }
+
     /// What the plant's fault layer saw.
     pub fn fault_stats(&self) -> PlantFaultStats {
         self.faults.stats()

@@ -5,17 +5,22 @@
 //! with `FIU_FaultAck` (applier `PLANT`); bus kinds are the hub's. Only faults that are
 //! honest at the node level are applied: a sensor lies on the bus while the plant's
 //! physics (and the trace) stay true; an SSPC's switch is forced whatever the command;
-//! the ECS controller refuses to go lower. Faults that need the plant's physics to
-//! change (`GEN_FAIL`, `GEN_DERATE`, `LOAD_OVERDRAW`, an essential channel stuck open)
-//! are `REJECTED`: reporting a generator unavailable is not the power being gone.
+//! the ECS controller refuses to go lower. Faults of the physics itself (`GEN_FAIL`,
+//! `GEN_DERATE`, `LOAD_OVERDRAW`, an essential channel stuck open) go to the plant's
+//! engine as [`Disturbances`] ([`PlantFaults::disturbances`], applied with
+//! `Plant::set_disturbances`): the generator really drops off line, the power is
+//! really gone, the overdrawing load really draws it and its SSPC's I2t sees it.
 //!
 //! | kind | `FaultTarget` | `FaultParam` |
 //! |---|---|---|
+//! | 8 `GEN_FAIL` | - | - (the generator off line; the GCU re-excites it at the end) |
+//! | 9 `GEN_DERATE` | - | rating lost, per mille (400: 60 % of the rating left; its current limit scales) |
+//! | 16 `LOAD_OVERDRAW` | channel 0..=10 | draw above the model, per mille (500: 1.5 x) |
 //! | 10 `SENSOR_STUCK` | channel 0..=10 (its `LoadMeas_*` power and current), 11 generator current, 12 bus voltage | - |
 //! | 11 `SENSOR_DRIFT` | as above | drift, per mille of the true value per second (signed: bit 15 = negative) |
 //! | 12 `SENSOR_NOISE` | as above | amplitude, per mille of the true value (uniform) |
 //! | 13 `SSPC_STUCK_CLOSED` | channel 0..=10 | - |
-//! | 14 `SSPC_STUCK_OPEN` | sheddable channel 0..=6 | - |
+//! | 14 `SSPC_STUCK_OPEN` | channel 0..=10 (an essential one through the engine: its load is cut) | - |
 //! | 15 `ECS_CANNOT_REDUCE` | - | - |
 //!
 //! `CLEAR` (0) ends the plant fault started with `FaultSeq` = `FaultTarget`, or all of
@@ -33,7 +38,9 @@
 
 use crate::CanFrame;
 use aea_can::hub::faults::{AckStatus, Applier, FaultCmd, ack_frame};
-use plant_emulator::ports::{Commands, Measurements, N_CHANNELS, N_SHEDDABLE, SspcState};
+use plant_emulator::ports::{
+    Commands, Disturbances, Measurements, N_CHANNELS, N_SHEDDABLE, SspcState,
+};
 
 /// Plant faults active at once, at most.
 pub const MAX_ACTIVE: usize = 16;
@@ -61,6 +68,18 @@ enum Effect {
     EcsCannotReduce {
         floor_mode: Option<u8>,
     },
+    /// Engine-level: the generator off line.
+    GenFail,
+    /// Engine-level: fraction of the rating left.
+    GenDerate {
+        fraction: f64,
+    },
+    /// Engine-level: the channel's load draws `scale` x its model.
+    LoadOverdraw {
+        scale: f64,
+    },
+    /// Engine-level: an essential channel's switch failed open.
+    EssentialOpen,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -180,11 +199,19 @@ impl PlantFaults {
                 per_mille: f64::from(c.param),
             },
             13 if usize::from(c.target) < N_CHANNELS => Effect::SspcClosed,
-            // An essential channel stuck open would cut a critical load: the
-            // plant's engine has no input for that (its loads are always fed).
             14 if usize::from(c.target) < N_SHEDDABLE => Effect::SspcOpen,
+            // An essential channel has no EMS command to override: its load is cut
+            // in the engine.
+            14 if usize::from(c.target) < N_CHANNELS => Effect::EssentialOpen,
             15 => Effect::EcsCannotReduce { floor_mode: None },
-            // 8 GEN_FAIL, 9 GEN_DERATE, 16 LOAD_OVERDRAW need the engine.
+            8 => Effect::GenFail,
+            9 if c.param <= 1000 => Effect::GenDerate {
+                fraction: 1.0 - f64::from(c.param) / 1000.0,
+            },
+            // Up to 10 x the model's draw.
+            16 if usize::from(c.target) < N_CHANNELS && c.param <= 9000 => Effect::LoadOverdraw {
+                scale: 1.0 + f64::from(c.param) / 1000.0,
+            },
             _ => return None,
         })
     }
@@ -248,6 +275,11 @@ impl PlantFaults {
                 }
                 Effect::SspcClosed => out.channels[t].state = SspcState::FailClosed,
                 Effect::SspcOpen => out.channels[t].state = SspcState::FailOpen,
+                // The engine's own measurements already show these.
+                Effect::GenFail
+                | Effect::GenDerate { .. }
+                | Effect::LoadOverdraw { .. }
+                | Effect::EssentialOpen => {}
                 Effect::EcsCannotReduce { floor_mode } => {
                     let floor = floor_mode.unwrap_or(m.ecs.actual_mode);
                     self.active[i].effect = Effect::EcsCannotReduce {
@@ -276,6 +308,26 @@ impl PlantFaults {
             }
         }
         c
+    }
+
+    /// The physical faults in force at frame `k`, for `Plant::set_disturbances`
+    /// (several deratings: the lowest; several overdraws of one channel: the largest).
+    pub fn disturbances(&mut self, k: u64) -> Disturbances {
+        self.expire(k);
+        let mut d = Disturbances::default();
+        for a in &self.active {
+            let t = usize::from(a.cmd.target);
+            match a.effect {
+                Effect::GenFail => d.gen_online = false,
+                Effect::GenDerate { fraction } => {
+                    d.gen_rating_fraction = d.gen_rating_fraction.min(fraction)
+                }
+                Effect::LoadOverdraw { scale } => d.load_scale[t] = d.load_scale[t].max(scale),
+                Effect::EssentialOpen => d.sspc_open[t] = true,
+                _ => {}
+            }
+        }
+        d
     }
 
     /// Appends the acknowledgements waiting to go out.
@@ -380,15 +432,34 @@ mod tests {
     }
 
     #[test]
-    fn engine_faults_are_rejected() {
+    fn engine_faults_become_disturbances_and_bad_parameters_are_rejected() {
         let mut f = PlantFaults::new();
-        for kind in [8, 9, 16] {
-            f.command(0, &cmd(kind, kind, 0, 0, 0));
-        }
+        f.command(0, &cmd(1, 8, 0, 0, 100)); // GEN_FAIL 1 s
+        f.command(0, &cmd(2, 9, 0, 400, 0)); // GEN_DERATE 40 %
+        f.command(0, &cmd(3, 16, 3, 500, 0)); // LOAD_OVERDRAW IPS parting 1.5 x
         f.command(0, &cmd(4, 14, 8, 0, 0)); // FCS stuck open
+        assert_eq!(ack_status(&mut f), vec![0, 0, 0, 0]);
+        let d = f.disturbances(10);
+        assert!(!d.gen_online);
+        assert!((d.gen_rating_fraction - 0.6).abs() < 1e-12);
+        assert!((d.load_scale[3] - 1.5).abs() < 1e-12 && d.load_scale[2] == 1.0);
+        assert!(d.sspc_open[8] && !d.sspc_open[7]);
+        // The command path is untouched by engine faults.
+        assert_eq!(
+            f.apply_commands(10, Commands::default()),
+            Commands::default()
+        );
+        // GEN_FAIL expires after its 1 s: the generator is back.
+        let d = f.disturbances(1_000);
+        assert!(d.gen_online);
+        assert_eq!(ack_status(&mut f), vec![3]);
+        // Out of range: a derating above 100 %, an overdraw above 10 x, channel 11.
+        f.command(0, &cmd(5, 9, 0, 1001, 0));
+        f.command(0, &cmd(6, 16, 0, 9001, 0));
+        f.command(0, &cmd(7, 16, 11, 100, 0));
+        f.command(0, &cmd(8, 14, 11, 0, 0));
         assert_eq!(ack_status(&mut f), vec![1, 1, 1, 1]);
-        assert!(!f.any_active());
-        f.command(0, &cmd(5, 3, 0, 0, 0)); // a bus kind: not ours, no ack
+        f.command(0, &cmd(9, 3, 0, 0, 0)); // a bus kind: not ours, no ack
         assert!(ack_status(&mut f).is_empty());
     }
 }

@@ -116,6 +116,7 @@ def _table(t: dict) -> str:
         ("wake-up lateness (ours)", t["wakeup_lateness_us"]),
         ("wake-up lateness (cyclictest)", t["cyclictest_us"]),
         ("compute, CPU time", t["compute_cpu_us"]),
+        ("compute, own (CPU - stalls)", t.get("compute_own_us")),
         ("compute, wall clock", t["compute_us"]),
         ("reaction, every command batch", t["reaction_us"]),
         ("reaction, shedding batches", t["reaction_shed_us"]),
@@ -130,7 +131,8 @@ def _table(t: dict) -> str:
     r = t.get("wakeup_lateness_vs_cyclictest") or {}
     out.append(
         f"overruns: {t['overruns_compute']} by compute, {t['overruns_late_wakeup']} by late wake-up "
-        f"({t['overruns_preempted']} preempted mid-frame), of {t['frames']} frames; "
+        f"({t['overruns_preempted']} preempted mid-frame, {t.get('overruns_stalled')} in a machine stall "
+        f"the witness saw), of {t['frames']} frames; "
         f"caught up {t['frames_caught_up']}, skipped {t['frames_skipped']}; "
         f"lateness/cyclictest p99 {r.get('p99_ratio')} p99.9 {r.get('p999_ratio')}"
     )
@@ -161,7 +163,7 @@ def realtime_run(aea_rt_bin, out: pathlib.Path, until: float, stress: bool) -> d
             )
         r = subprocess.run(
             [
-                str(aea_rt_bin), "run", "--mode", "realtime", "--init", "trim",
+                str(aea_rt_bin), "run", str(REPO / "scenarios" / "paper.toml"), "--mode", "realtime", "--init", "trim",
                 "--until", str(until), "--out", str(out),
                 "--can", f"socketcand://{host}:{port}/{channel}",
             ],
@@ -208,31 +210,32 @@ def test_the_run_was_real_time_with_the_injector_on_the_bus(rt_summary):
     assert t["cyclictest_us"] is not None and t["cyclictest_us"]["count"] > 0
 
 
-# Known weak spot, measured (docs/realtime.md, "What is left"): the plant's models cost
-# under 1 us per frame at p50 and at most ~0.1 ms in-process; the frame's CPU time is the
-# transports' (a TCP write per CAN frame to the userspace hub, whose loopback delivery the
-# kernel charges to the sender). On a 2-core machine shared with other load, a few frames
-# per minute take 1-2 ms of CPU in that path. The bounds stay the issue's; these two are
-# reported as XFAIL instead of breaking CI until the CAN backend batches its writes.
-TRANSPORT_COST = pytest.mark.xfail(
-    strict=False,
-    reason="per-frame CPU time of the socketcand transport (one TCP write per CAN frame) "
-    "exceeds the bound in rare frames on a loaded 2-core machine; see docs/realtime.md",
-)
-
-
-@TRANSPORT_COST
+# Compute is judged by the frame's CPU time less what the stall witness (a thread one
+# priority above the loop on its CPU, aea_rt::witness) saw the whole CPU held: this guest
+# has no steal-time accounting, so a hypervisor's hold otherwise shows as CPU time.
 def test_no_overrun_is_caused_by_compute(rt_summary):
     t = rt_summary["timing"]
+    for k in ("plant", "ems"):
+        assert t[k]["stall_witness"] is not None, f"{k}: no stall witness (not pinned under FIFO?)"
     log = [r for k in ("plant", "ems") for r in t[k]["overrun_log"] if r["cause"] == "compute"]
     assert t["overruns_compute"] == 0, log
 
 
-@TRANSPORT_COST
+# Known weak spot, measured (docs/realtime.md, "What is left"): the EMS meets this bound
+# (own compute p99.99 about 195 us), the plant does not (about 420 us): the plant's models
+# cost under 0.1 ms; the rest of its tail frames is the transports' system calls (the
+# socketcand write to the hub, whose loopback delivery the kernel charges to the sender,
+# the bus drain, the iceoryx2 publications). Reported as XFAIL, not hidden: the bound
+# stays the issue's.
+@pytest.mark.xfail(
+    strict=False,
+    reason="the plant's frame compute p99.99 is ~0.4 ms (transport system calls) on this "
+    "2-core guest; see docs/realtime.md",
+)
 def test_frame_compute_p9999_below_20_percent_of_the_frame(rt_summary):
-    # Compute = the CPU time our loop used in the frame (both processes together);
-    # the wall-clock figure (which includes time the OS took the CPU away) is reported.
-    c = rt_summary["timing"]["compute_cpu_us"]
+    # Compute = the CPU time our loops used in the frame less witnessed machine stalls
+    # (both processes together); CPU and wall-clock figures are reported beside it.
+    c = rt_summary["timing"]["compute_own_us"]
     assert c["p9999"] < COMPUTE_P9999_MAX_US, c
 
 

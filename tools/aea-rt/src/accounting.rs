@@ -192,6 +192,8 @@ pub struct OverrunRecord {
     pub compute_ns: u64,
     /// CPU time, ns.
     pub cpu_ns: u64,
+    /// Of the frame's span, what the stall witness saw the CPU held, ns.
+    pub stalled_ns: u64,
     /// The frame slept to its deadline (false: catch-up).
     pub slept: bool,
     /// Compute-caused (else the OS's doing).
@@ -217,6 +219,9 @@ pub struct FrameStats {
     pub compute: LatencyHist,
     /// CPU time of every frame (`CLOCK_THREAD_CPUTIME_ID`), ns: our code's own cost.
     pub compute_cpu: LatencyHist,
+    /// CPU time less what the stall witness saw the CPU held during the frame, ns (the
+    /// same as [`Self::compute_cpu`] without a witness): what compute is judged by.
+    pub compute_own: LatencyHist,
     /// Overruns caused by compute (compute above budget).
     pub overruns_compute: u64,
     /// Overruns caused by the OS: a late start (late wake-up, or its backlog), or a
@@ -225,6 +230,10 @@ pub struct FrameStats {
     /// Of [`Self::overruns_late_wakeup`]: frames that woke on time (within one period)
     /// but whose wall-clock compute exceeded the budget while their CPU time did not.
     pub overruns_preempted: u64,
+    /// Of [`Self::overruns_late_wakeup`]: frames whose CPU time exceeded the budget
+    /// only with the stall the witness saw on the loop's CPU counted in (the
+    /// hypervisor's hold on a guest without steal accounting).
+    pub overruns_stalled: u64,
     /// Frames run late without sleeping, to catch up within the bound.
     pub frames_caught_up: u64,
     /// Deadlines given up because the loop was behind by more than the bound.
@@ -265,6 +274,7 @@ impl FrameStats {
             "overruns_compute": self.overruns_compute,
             "overruns_late_wakeup": self.overruns_late_wakeup,
             "overruns_preempted": self.overruns_preempted,
+            "overruns_stalled": self.overruns_stalled,
             "frames_caught_up": self.frames_caught_up,
             "frames_skipped": self.frames_skipped,
             "wakeups_over_period": self.wakeups_over_period,
@@ -273,15 +283,18 @@ impl FrameStats {
                 "lateness_us": r.lateness_ns as f64 / 1000.0,
                 "compute_us": r.compute_ns as f64 / 1000.0,
                 "cpu_us": r.cpu_ns as f64 / 1000.0,
+                "stalled_us": r.stalled_ns as f64 / 1000.0,
                 "slept": r.slept,
                 "cause": if r.compute_caused { "compute" } else { "late_wakeup" },
             })).collect::<Vec<_>>(),
             "compute_us": self.compute.dist().to_json(),
             "compute_cpu_us": self.compute_cpu.dist().to_json(),
+            "compute_own_us": self.compute_own.dist().to_json(),
             "wakeup_lateness_us": self.wakeup_lateness.dist().to_json(),
             "hist": {
                 "compute_ns": self.compute.to_pairs(),
                 "compute_cpu_ns": self.compute_cpu.to_pairs(),
+                "compute_own_ns": self.compute_own.to_pairs(),
                 "wakeup_lateness_ns": self.wakeup_lateness.to_pairs(),
             },
         })

@@ -11,6 +11,8 @@
 //! - [`accounting`]: allocation-free per-frame figures in `hdrhistogram`s (wake-up
 //!   lateness, compute time, overruns split by cause) and the `{p50, p99, p999, p9999,
 //!   max}` distributions of `summary.json`.
+//! - [`witness`]: a higher-priority thread on the loop's CPU that sees machine stalls,
+//!   so that a hypervisor's hold is not blamed on compute.
 //! - [`cyclictest`]: runs Debian's `cyclictest` (package `rt-tests`) and parses its
 //!   histogram into the same distribution.
 //!
@@ -36,7 +38,9 @@ pub mod accounting;
 pub mod cyclictest;
 pub mod os;
 pub mod periodic;
+pub mod witness;
 
-pub use accounting::{Dist, FrameStats, LatencyHist};
+pub use accounting::{Dist, FrameStats, LatencyHist, OverrunCause};
 pub use os::{RtConfig, RtSetup};
 pub use periodic::{Frame, Periodic, PeriodicConfig, PeriodicCreateError};
+pub use witness::StallWitness;

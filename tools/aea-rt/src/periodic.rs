@@ -10,8 +10,12 @@
 //!
 //! - **compute**: the frame's compute exceeded the compute budget (by default the
 //!   whole period). Compute is judged by the CPU time the thread used in the frame
-//!   (`CLOCK_THREAD_CPUTIME_ID`), so time the OS or the hypervisor took the CPU away
-//!   mid-frame is not blamed on our code; the wall-clock compute time is recorded too;
+//!   (`CLOCK_THREAD_CPUTIME_ID`), so time the OS took the CPU away mid-frame is not
+//!   blamed on our code; the wall-clock compute time is recorded too. A guest without
+//!   steal-time accounting still counts the hypervisor's holds as the thread's CPU
+//!   time: with a [`crate::witness::StallWitness`] on the loop's CPU, the part of the
+//!   frame the witness saw the whole CPU held is taken off first
+//!   ([`FrameStats::overruns_stalled`] counts the overruns this moved to the OS);
 //! - **late wake-up** (the OS's doing): the compute fitted its budget but the frame
 //!   started late (the OS or the hypervisor woke it late), or it was stretched by
 //!   preemption / a stolen vCPU ([`FrameStats::overruns_preempted`]), or it is a
@@ -36,8 +40,11 @@
 //! # Ok::<(), aea_rt::PeriodicCreateError>(())
 //! ```
 
+use std::sync::Arc;
+
 use crate::accounting::{FrameStats, OverrunCause};
 use crate::os::{monotonic_ns, sleep_until_ns};
+use crate::witness::StallWitness;
 
 /// Parameters of a periodic loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,6 +125,7 @@ pub struct Periodic {
     next: u64,
     backlog: Option<OverrunCause>,
     stats: FrameStats,
+    witness: Option<Arc<StallWitness>>,
 }
 
 impl Periodic {
@@ -140,7 +148,19 @@ impl Periodic {
             next: 0,
             backlog: None,
             stats: FrameStats::new(),
+            witness: None,
         })
+    }
+
+    /// Judges compute net of the stalls `w` sees on the loop's CPU.
+    pub fn with_witness(mut self, w: Arc<StallWitness>) -> Self {
+        self.witness = Some(w);
+        self
+    }
+
+    /// The stall witness, if any.
+    pub fn witness(&self) -> Option<&StallWitness> {
+        self.witness.as_deref()
     }
 
     /// The loop's parameters.
@@ -201,26 +221,50 @@ impl Periodic {
     /// overrun's cause, if the frame overran. Allocation-free.
     pub fn end(&mut self, f: &Frame) -> Option<OverrunCause> {
         let cpu = crate::os::thread_cpu_ns();
-        self.end_at(f, monotonic_ns(), cpu)
+        let end = monotonic_ns();
+        let stalled = self
+            .witness
+            .as_ref()
+            .map_or(0, |w| w.stalled_ns(f.start_ns, end));
+        self.end_stalled_at(f, end, cpu, stalled)
     }
 
     /// [`Self::end`] with the end time and the thread's CPU time given (for tests and
-    /// replays).
+    /// replays), no stall seen.
     pub fn end_at(&mut self, f: &Frame, end_ns: u64, end_cpu_ns: u64) -> Option<OverrunCause> {
+        self.end_stalled_at(f, end_ns, end_cpu_ns, 0)
+    }
+
+    /// [`Self::end_at`] with `stalled_ns` of the frame's span seen held by the witness.
+    pub fn end_stalled_at(
+        &mut self,
+        f: &Frame,
+        end_ns: u64,
+        end_cpu_ns: u64,
+        stalled_ns: u64,
+    ) -> Option<OverrunCause> {
         let compute = end_ns.saturating_sub(f.start_ns);
         let cpu = end_cpu_ns
             .saturating_sub(f.start_cpu_ns)
             .min(compute.max(1));
         self.stats.compute.record_ns(compute);
         self.stats.compute_cpu.record_ns(cpu);
+        self.stats
+            .compute_own
+            .record_ns(cpu.saturating_sub(stalled_ns));
         self.stats.frames += 1;
         if end_ns <= f.deadline_ns + self.cfg.period_ns {
             self.backlog = None;
             return None;
         }
         let budget = self.cfg.compute_budget_ns;
-        let cause = if cpu > budget {
+        let own = cpu.saturating_sub(stalled_ns);
+        let cause = if own > budget {
             OverrunCause::Compute
+        } else if cpu > budget {
+            // Over budget only with the witnessed stall counted: the machine's.
+            self.stats.overruns_stalled += 1;
+            OverrunCause::LateWakeup
         } else if !f.slept {
             self.backlog.unwrap_or(OverrunCause::LateWakeup)
         } else {
@@ -238,6 +282,7 @@ impl Periodic {
             lateness_ns: f.lateness_ns(),
             compute_ns: compute,
             cpu_ns: cpu,
+            stalled_ns,
             slept: f.slept,
             compute_caused: cause == OverrunCause::Compute,
         });
@@ -327,6 +372,24 @@ mod tests {
         assert_eq!((s.overruns_compute, s.overruns_late_wakeup), (2, 3));
         assert_eq!(s.overruns_preempted, 1);
         assert_eq!(s.frames, 7);
+    }
+
+    #[test]
+    fn a_witnessed_stall_is_not_compute_but_real_compute_still_is() {
+        let mut p = Periodic::starting_at(PeriodicConfig::every_ns(MS), 0).unwrap();
+        // On time, 5 ms of "CPU time" of which the witness saw 4.9 ms held: the machine.
+        assert_eq!(
+            p.end_stalled_at(&frame(0, 0, 10_000, true), 5 * MS, 5 * MS, 4_900_000),
+            Some(OverrunCause::LateWakeup)
+        );
+        // 5 ms of CPU time with a 1 ms stall inside: 4 ms of our own, compute.
+        assert_eq!(
+            p.end_stalled_at(&frame(10, 10 * MS, 10 * MS, true), 15 * MS, 5 * MS, MS),
+            Some(OverrunCause::Compute)
+        );
+        let s = p.stats();
+        assert_eq!((s.overruns_compute, s.overruns_late_wakeup), (1, 1));
+        assert_eq!(s.overruns_stalled, 1);
     }
 
     #[test]

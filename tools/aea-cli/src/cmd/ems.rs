@@ -138,7 +138,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             // The loop of aea-rt: absolute 1 ms deadlines, SCHED_FIFO, pinned, memory
             // locked (after the set-up's allocations).
             let setup = args.rt.apply("ems");
-            let mut rt_loop = args.rt.periodic();
+            let mut rt_loop = args.rt.periodic("ems", &setup);
             let mut board_us: Option<u64> = None;
             while !STOP.load(Ordering::SeqCst) {
                 let frame = rt_loop.wait();

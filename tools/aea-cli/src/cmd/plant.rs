@@ -150,7 +150,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     // memory locked), set up after every allocation of the set-up above.
     let mut tracker = (!lockstep).then(ReactionTracker::new);
     let rt_setup = (!lockstep).then(|| args.rt.apply("plant"));
-    let mut rt_loop = (!lockstep).then(|| args.rt.periodic());
+    let mut rt_loop = rt_setup.as_ref().map(|s| args.rt.periodic("plant", s));
     let wall = Instant::now();
     let first_frame = plant.frame();
     while plant.frame() < end_frame {
@@ -203,6 +203,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                 .map_err(|e| CliError::Failed(anyhow::anyhow!("telemetry: {e}")))?;
             records += 1;
         }
+        plant.set_disturbances(&node.disturbances(k));
         plant.step_frame(&cmd);
         if let (Some(p), Some(f)) = (rt_loop.as_mut(), rt_frame.as_ref()) {
             p.end(f);

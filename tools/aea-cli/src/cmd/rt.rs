@@ -64,14 +64,25 @@ impl RtArgs {
         s
     }
 
-    /// The 1 ms frame loop with these options.
-    pub fn periodic(&self) -> aea_rt::Periodic {
+    /// The 1 ms frame loop with these options, for a loop set up as `setup`: pinned
+    /// under `SCHED_FIFO`, it gets a stall witness on its CPU one priority above it
+    /// (`aea_rt::witness`); otherwise a warning says compute is judged by CPU time alone.
+    pub fn periodic(&self, who: &str, setup: &RtSetup) -> aea_rt::Periodic {
         let cfg = aea_rt::PeriodicConfig {
             max_catchup_frames: self.max_catchup.max(1),
             ..aea_rt::PeriodicConfig::every_ns(1_000_000)
         };
         // every_ns(1 ms) has a non-zero period and budget.
-        aea_rt::Periodic::new(cfg).expect("1 ms loop")
+        let p = aea_rt::Periodic::new(cfg).expect("1 ms loop");
+        match aea_rt::StallWitness::spawn(setup.cpu, setup.priority) {
+            Ok(w) => p.with_witness(std::sync::Arc::new(w)),
+            Err(e) => {
+                eprintln!(
+                    "aea {who}: warning: {e}; compute is judged by CPU time alone (a hypervisor's hold counts as compute)"
+                );
+                p
+            }
+        }
     }
 }
 
@@ -259,5 +270,18 @@ pub fn loop_json(setup: &RtSetup, p: &aea_rt::Periodic) -> Value {
     v["period_us"] = json!(p.config().period_ns / 1000);
     v["compute_budget_us"] = json!(p.config().compute_budget_ns / 1000);
     v["max_catchup_frames"] = json!(p.config().max_catchup_frames);
+    v["stall_witness"] = match p.witness() {
+        Some(w) => {
+            let (cpu, priority) = w.placement();
+            json!({
+                "cpu": cpu,
+                "priority": priority,
+                "period_us": aea_rt::witness::WITNESS_PERIOD_NS / 1000,
+                "threshold_us": aea_rt::witness::STALL_THRESHOLD_NS / 1000,
+                "stalls": w.stalls(),
+            })
+        }
+        None => Value::Null,
+    };
     v
 }

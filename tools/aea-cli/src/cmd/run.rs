@@ -729,6 +729,7 @@ fn timing_json(
     let late = merged(&[p, e], "wakeup_lateness_ns");
     let compute = merged(&[p, e], "compute_ns");
     let compute_cpu = merged(&[p, e], "compute_cpu_ns");
+    let compute_own = merged(&[p, e], "compute_own_ns");
     let reaction = p.map(|v| &v["reaction"]);
     let ours = late.dist();
     let ct_dist = ct.map(|c| c.hist.dist());
@@ -740,8 +741,10 @@ fn timing_json(
         "frames_caught_up": count("frames_caught_up"),
         "frames_skipped": count("frames_skipped"),
         "overruns_preempted": count("overruns_preempted"),
+        "overruns_stalled": count("overruns_stalled"),
         "compute_us": compute.dist().to_json(),
         "compute_cpu_us": compute_cpu.dist().to_json(),
+        "compute_own_us": compute_own.dist().to_json(),
         "wakeup_lateness_us": ours.to_json(),
         "reaction_us": reaction.map_or(Value::Null, |r| r["reaction_us"].clone()),
         "reaction_shed_us": reaction.map_or(Value::Null, |r| r["reaction_shed_us"].clone()),
@@ -922,13 +925,14 @@ fn print_summary(out: &Path, s: &Value) {
             )
         };
         println!(
-            "  overruns            {} by compute, {} by late wake-up (of {} frames)",
-            t["overruns_compute"], t["overruns_late_wakeup"], t["frames"]
+            "  overruns            {} by compute, {} by the OS (late wake-up, preemption, or a machine stall the witness saw: {}), of {} frames",
+            t["overruns_compute"], t["overruns_late_wakeup"], t["overruns_stalled"], t["frames"]
         );
         println!("  wake-up lateness us {}", d(&t["wakeup_lateness_us"]));
         println!("  cyclictest us       {}", d(&t["cyclictest_us"]));
         println!("  compute us (wall)   {}", d(&t["compute_us"]));
         println!("  compute us (CPU)    {}", d(&t["compute_cpu_us"]));
+        println!("  compute us (own)    {}", d(&t["compute_own_us"]));
         println!("  reaction us         {}", d(&t["reaction_us"]));
         println!("  reaction (shed) us  {}", d(&t["reaction_shed_us"]));
         println!(

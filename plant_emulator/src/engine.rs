@@ -593,7 +593,12 @@ impl Plant {
         let mut pw = [0.0; N_CHANNELS];
         for k in [ch::EQUIP_FURN, ch::INT_LIGHTS, ch::IFE, ch::AVIONICS] {
             let u = self.sspc[k].frac;
-            pw[k] = u * u * s.g_unit[k] * v * v + if u > 0.0 { s.p_const[k] } else { 0.0 };
+            pw[k] = u * u * s.g_unit[k] * v * v
+                + if u > 0.0 {
+                    Epgs::cp_power_w(v, s.p_const[k], self.v_ref)
+                } else {
+                    0.0
+                };
         }
         self.cabin_inputs(&pw, s.ecs.flow_kg_s, s.ecs.t_out_k)
     }
@@ -937,10 +942,18 @@ impl Plant {
                 }
             }
             // instantaneous trip: checked every sub-step (100 us)
+            // Constant-power loads turn resistive below half voltage (Epgs::load_current):
+            // a collapsed bus (generator off line) draws no phantom current.
             let v = xs[1].max(1.0);
             let inv_v = 1.0 / v;
+            let vh = 0.5 * self.v_ref;
             for k in 0..N_CHANNELS {
-                let ik = a[k] * v + b[k] * inv_v;
+                let ik = a[k] * v
+                    + if v >= vh {
+                        b[k] * inv_v
+                    } else {
+                        b[k] * v / (vh * vh)
+                    };
                 if ik > thr[k] || self.sspc[k].over_s > 0.0 {
                     changed |= self.sspc[k].protect(ik, h);
                     (g, p) = coeffs(&self.sspc, &mut a, &mut b);
@@ -952,7 +965,8 @@ impl Plant {
         let v = xs[1].max(1.0);
         for k in 0..N_CHANNELS {
             if a[k] > 0.0 || b[k] > 0.0 {
-                changed |= self.sspc[k].protect_i2t(a[k] * v + b[k] / v, FRAME_S);
+                let ik = a[k] * v + Epgs::cp_current_a(v, b[k], self.v_ref);
+                changed |= self.sspc[k].protect_i2t(ik, FRAME_S);
             }
         }
         if changed {
@@ -970,7 +984,8 @@ impl Plant {
             if u == 0.0 {
                 continue;
             }
-            let pk = u * u * self.sig.g_unit[k] * v * v + self.sig.p_const[k];
+            let pk = u * u * self.sig.g_unit[k] * v * v
+                + Epgs::cp_power_w(v, self.sig.p_const[k], self.v_ref);
             tripped |= self.sspc[k].protect(pk / v, dt_s);
         }
         if tripped {
@@ -1027,11 +1042,19 @@ impl Plant {
         m.gen_voltage_v = self.sensors.voltage_v(v);
         m.gen_current_a = self.sensors.current_a(usize::MAX, s.bus.i);
         m.gen_available = self.epgs.online && self.en.epgs && (250.0..=280.0).contains(&v);
+        m.gen_current_limit = s.bus.limiting;
+        m.gen_tripped = self.online_healthy && !self.epgs.online;
+        m.gen_derated = self.dist.gen_rating_fraction < 1.0;
         let mut total = 0.0;
         for k in 0..N_CHANNELS {
             let sp = &self.sspc[k];
             let u = sp.frac;
-            let pw = u * u * s.g_unit[k] * v * v + if u > 0.0 { s.p_const[k] } else { 0.0 };
+            let pw = u * u * s.g_unit[k] * v * v
+                + if u > 0.0 {
+                    Epgs::cp_power_w(v, s.p_const[k], self.v_ref)
+                } else {
+                    0.0
+                };
             total += pw;
             let c = &mut m.channels[k];
             c.power_kw = pw * 1e-3;

@@ -266,6 +266,12 @@ pub struct Measurements {
     pub gen_voltage_v: f64,
     /// Generator online and regulating.
     pub gen_available: bool,
+    /// The GCU's current limit is acting (the bus droops).
+    pub gen_current_limit: bool,
+    /// The generator is off line (dropped by its engine or its GCU).
+    pub gen_tripped: bool,
+    /// The generator runs derated (below its full rating).
+    pub gen_derated: bool,
     /// Per channel (all 11).
     pub channels: [ChannelMeas; N_CHANNELS],
     /// ECS.

@@ -399,6 +399,15 @@ fn generator_off_line_collapses_the_bus_and_re_excites_into_the_envelope() {
     assert!(back < 0.5, "{back} s");
     let v = p.measurements().gen_voltage_v;
     assert!((v - 270.0).abs() < 2.0, "{v} V");
+    // A collapsed bus draws no phantom current: no SSPC tripped through the blackout.
+    for (k, c) in p.measurements().channels.iter().enumerate() {
+        use plant_emulator::ports::SspcState;
+        assert!(
+            !matches!(c.state, SspcState::TripI2t | SspcState::TripInstant),
+            "channel {k} tripped: {:?}",
+            c.state
+        );
+    }
 }
 
 #[test]

@@ -103,6 +103,29 @@ impl Epgs {
         g_s * v + p_w * v / (vf * vf)
     }
 
+    /// Power of the constant-power part `p_w` of a load at voltage `v`, W: `p_w` down
+    /// to half voltage, resistive below it (the law of [`Self::load_current`]).
+    #[inline]
+    pub fn cp_power_w(v: f64, p_w: f64, v_ref: f64) -> f64 {
+        let vh = 0.5 * v_ref;
+        if v >= vh {
+            p_w
+        } else {
+            p_w * (v / vh) * (v / vh)
+        }
+    }
+
+    /// Current of the constant-power part `p_w` of a load at voltage `v` (> 0), A.
+    #[inline]
+    pub fn cp_current_a(v: f64, p_w: f64, v_ref: f64) -> f64 {
+        let vh = 0.5 * v_ref;
+        if v >= vh {
+            p_w / v
+        } else {
+            p_w * v / (vh * vh)
+        }
+    }
+
     #[inline]
     fn emf(&self, x: &[f64]) -> f64 {
         (x[2] + KP * (self.v_ref - x[1])).clamp(0.0, self.e_max)

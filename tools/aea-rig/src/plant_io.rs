@@ -116,7 +116,9 @@ fn fill(enc: &mut Encoder, name: &str, m: &Measurements, ctx: &PlantContext) {
             put(enc, "GenVoltage", m.gen_voltage_v);
             put(enc, "GenCurrent", m.gen_current_a);
             put(enc, "GenAvailable", flag(m.gen_available));
-            put(enc, "GenTripped", flag(!m.gen_available));
+            put(enc, "GenTripped", flag(m.gen_tripped));
+            put(enc, "GenCurrentLimit", flag(m.gen_current_limit));
+            put(enc, "GenDerated", flag(m.gen_derated));
             put(enc, "GenLossPower", m.epgs_loss_kw);
         }
         "HVDC_BusStatus" => {

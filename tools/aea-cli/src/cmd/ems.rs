@@ -14,7 +14,6 @@ use crate::error::CliError;
 use aea_rig::inproc::{EmsNode, firmware_config};
 use aea_shm::{LockstepFollower, Rig, Tick, node_ids};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Arguments of `aea ems`.
@@ -40,22 +39,6 @@ pub struct Args {
     /// Real-time options (`--mode realtime` only).
     #[command(flatten)]
     pub rt: RtArgs,
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_term(_sig: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// SIGTERM and SIGINT end the real-time loop cleanly.
-fn install_stop_handler() {
-    // SAFETY: `on_term` only stores to an atomic, which is async-signal-safe; the handler
-    // is installed once, before any other thread of ours exists.
-    unsafe {
-        libc::signal(libc::SIGTERM, on_term as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGINT, on_term as *const () as libc::sighandler_t);
-    }
 }
 
 /// Runs the subcommand.
@@ -85,7 +68,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         .analog_subscriber()
         .map_err(|e| CliError::Failed(anyhow::anyhow!("analog channel: {e}")))?;
     let mut out = Vec::with_capacity(16);
-    install_stop_handler();
+    crate::cmd::node::install_stop_handler();
 
     match args.transport.mode {
         Mode::Lockstep => {
@@ -140,7 +123,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             let setup = args.rt.apply("ems");
             let mut rt_loop = args.rt.periodic("ems", &setup);
             let mut board_us: Option<u64> = None;
-            while !STOP.load(Ordering::SeqCst) {
+            while !crate::cmd::node::stop_requested() {
                 let frame = rt_loop.wait();
                 'frame: {
                     let mut newest = None;

@@ -113,3 +113,25 @@ pub fn ready(who: &str, detail: &str) {
     let _ = writeln!(out, "aea {who}: ready {detail}");
     let _ = out.flush();
 }
+
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_term(_sig: libc::c_int) {
+    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// SIGTERM and SIGINT end a node's loop cleanly (its figures and files are written);
+/// see [`stop_requested`].
+pub fn install_stop_handler() {
+    // SAFETY: `on_term` only stores to an atomic, which is async-signal-safe; the handler
+    // is installed before the node's loop starts.
+    unsafe {
+        libc::signal(libc::SIGTERM, on_term as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGINT, on_term as *const () as libc::sighandler_t);
+    }
+}
+
+/// A SIGTERM or SIGINT arrived since [`install_stop_handler`].
+pub fn stop_requested() -> bool {
+    STOP.load(std::sync::atomic::Ordering::SeqCst)
+}

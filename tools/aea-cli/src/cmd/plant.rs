@@ -153,7 +153,11 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let mut rt_loop = rt_setup.as_ref().map(|s| args.rt.periodic("plant", s));
     let wall = Instant::now();
     let first_frame = plant.frame();
-    while plant.frame() < end_frame {
+    if !lockstep {
+        // Test equipment stopping a real-time rig early still gets plant.json.
+        crate::cmd::node::install_stop_handler();
+    }
+    while plant.frame() < end_frame && !crate::cmd::node::stop_requested() {
         let k = plant.frame();
         let m = *plant.measurements();
         let rt_frame = rt_loop.as_mut().map(|p| p.wait());
@@ -213,7 +217,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         l.shutdown().map_err(lockstep_err)?;
     }
     let wall_s = wall.elapsed().as_secs_f64();
-    let sim_s = (end_frame - first_frame) as f64 * FRAME_S;
+    let sim_s = (plant.frame() - first_frame) as f64 * FRAME_S;
+    let stopped_early = plant.frame() < end_frame;
     let rx = node.rx_stats();
     let timing = match (rt_loop.as_ref(), rt_setup.as_ref(), tracker.as_mut()) {
         (Some(p), Some(s), Some(t)) => {
@@ -228,6 +233,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         "scenario": scen.name,
         "mode": args.transport.mode.name(),
         "sim_s": sim_s,
+        "stopped_early": stopped_early,
         "wall_s": wall_s,
         "realtime_factor": sim_s / wall_s.max(1e-9),
         "frames_sent": frames_sent,

@@ -96,6 +96,21 @@ def test_bad_input_is_one_line_and_exit_2(aea_bin, tmp_path):
     assert r.returncode == 2 and "bad.toml" in r.stderr
 
 
+def test_bad_dbc_is_one_line_with_its_place_and_exit_2(aea_bin, tmp_path):
+    cases = {
+        "syntax.dbc": ('VERSION ""\n\nBO_ 12 Foo: 8 X\n SG_ a : 0|8@1+ (1,0) [0|1] "" Y\nBO_ zz\n',
+                       ":5:5: not a valid DBC file: expected message_id"),
+        "dlc.dbc": ('VERSION ""\n\nBO_ 12 Foo: 9 X\n SG_ a : 0|8@1+ (1,0) [0|1] "" Y\n', "DLC 9"),
+        "binary.dbc": ("\x00\xff" * 100, "not a valid DBC file"),
+    }
+    for name, (text, expected) in cases.items():
+        f = tmp_path / name
+        f.write_bytes(text.encode("latin-1"))
+        r = subprocess.run([str(aea_bin), "busload", str(f)], capture_output=True, text=True)
+        assert r.returncode == 2, (name, r)
+        assert r.stderr.count("\n") == 1 and name in r.stderr and expected in r.stderr, (name, r.stderr)
+
+
 def children_of(pid):
     out = []
     for p in os.listdir("/proc"):

@@ -34,6 +34,25 @@ pub struct Row {
     pub load_pct: f64,
 }
 
+/// The parser's (multi-line, pest) message as one line: `:LINE:COL: not a valid DBC
+/// file: expected ...`.
+fn dbc_error_line(text: &str) -> String {
+    let loc = text
+        .lines()
+        .find_map(|l| l.trim_start().strip_prefix("--> "))
+        .map(|l| format!(":{}", l.trim()));
+    let what = text
+        .lines()
+        .find_map(|l| l.trim_start().strip_prefix("= "))
+        .unwrap_or(text)
+        .trim();
+    format!(
+        "{}: not a valid DBC file: {}",
+        loc.unwrap_or_default(),
+        what.replace('\n', "; ")
+    )
+}
+
 /// Reads and analyses a DBC file. Errors are bad input (exit 2).
 pub fn analyse(path: &std::path::Path, bitrate: u32) -> Result<Vec<Row>, CliError> {
     use dbc_parser::{AttributeValue, Dbc, MessageId};
@@ -42,7 +61,11 @@ pub fn analyse(path: &std::path::Path, bitrate: u32) -> Result<Vec<Row>, CliErro
     })?;
     let text = String::from_utf8_lossy(&text);
     let dbc = Dbc::try_from(text.as_ref()).map_err(|e| {
-        CliError::bad_input(format!("{}: not a valid DBC file: {e:?}", path.display()))
+        CliError::bad_input(format!(
+            "{}{}",
+            path.display(),
+            dbc_error_line(&e.to_string())
+        ))
     })?;
     let mut rows = Vec::new();
     for m in &dbc.messages {

@@ -18,7 +18,10 @@
 //! before blaming compute. A genuinely slow frame (a solver taking 5 ms) does not make
 //! the witness late, so it is still counted as compute.
 //!
-//! Cost: one wake-up every 0.5 ms on the loop's CPU, a few microseconds each.
+//! Cost: one wake-up every 0.5 ms on the loop's CPU, ~20 us of CPU each here
+//! ([`StallWitness::cost`], reported in `summary.json`). A hold is seen from the
+//! first witness deadline inside it: up to one period of each hold is missed, and
+//! holds shorter than the threshold are not seen at all.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -27,8 +30,14 @@ use std::thread::JoinHandle;
 use crate::os::{RtConfig, monotonic_ns, sleep_until_ns};
 
 /// The witness's period, ns: the resolution of a recorded stall.
+///
+/// Measured on this 2-vCPU guest: a wake-up costs ~20 us of CPU (timer and VM exit),
+/// so 0.5 ms is ~4 % of a core; 0.2 ms with a 50 us threshold (~10 % of a core)
+/// lowered the plant's own-compute p99.99 only from ~0.3 to ~0.24 ms while its
+/// preemptions stretched every frame's wall-clock time.
 pub const WITNESS_PERIOD_NS: u64 = 500_000;
-/// Lateness above which a wake-up is recorded as a stall, ns.
+/// Lateness above which a wake-up is recorded as a stall, ns (about this guest's
+/// wake-up p99: below it, ordinary wake-up latency, not a hold).
 pub const STALL_THRESHOLD_NS: u64 = 100_000;
 /// Stalls kept (a power of two); older ones are overwritten.
 const RING: usize = 1024;
@@ -43,6 +52,10 @@ struct Shared {
     /// The witness's set-up was granted (FIFO above the loop, same CPU).
     armed: AtomicBool,
     stop: AtomicBool,
+    /// The witness thread's own CPU time so far, ns (its cost, updated every wake-up).
+    cpu_ns: AtomicU64,
+    /// Wake-ups so far.
+    wakeups: AtomicU64,
 }
 
 /// Why a witness could not be started.
@@ -97,6 +110,8 @@ impl StallWitness {
             written: AtomicU64::new(0),
             armed: AtomicBool::new(false),
             stop: AtomicBool::new(false),
+            cpu_ns: AtomicU64::new(0),
+            wakeups: AtomicU64::new(0),
         });
         let (tx, rx) = std::sync::mpsc::channel::<bool>();
         let s = Arc::clone(&shared);
@@ -140,6 +155,14 @@ impl StallWitness {
         self.shared.written.load(Ordering::Acquire)
     }
 
+    /// The witness's own cost so far: (wake-ups, CPU time ns).
+    pub fn cost(&self) -> (u64, u64) {
+        (
+            self.shared.wakeups.load(Ordering::Relaxed),
+            self.shared.cpu_ns.load(Ordering::Relaxed),
+        )
+    }
+
     /// How much of `[from_ns, to_ns]` the recorded stalls cover, ns. Allocation-free;
     /// looks at the newest stalls only, back to the first one that ended before
     /// `from_ns`.
@@ -170,6 +193,9 @@ fn run(s: &Shared) {
     while !s.stop.load(Ordering::Relaxed) {
         sleep_until_ns(due);
         let woke = monotonic_ns();
+        s.wakeups.fetch_add(1, Ordering::Relaxed);
+        s.cpu_ns
+            .store(crate::os::thread_cpu_ns(), Ordering::Relaxed);
         if woke.saturating_sub(due) > STALL_THRESHOLD_NS {
             let k = s.written.load(Ordering::Relaxed);
             let i = (k as usize) % RING;
@@ -205,6 +231,8 @@ mod tests {
             written: AtomicU64::new(0),
             armed: AtomicBool::new(true),
             stop: AtomicBool::new(true),
+            cpu_ns: AtomicU64::new(0),
+            wakeups: AtomicU64::new(0),
         });
         for (k, &(a, b)) in stalls.iter().enumerate() {
             shared.due[k].store(a, Ordering::Relaxed);

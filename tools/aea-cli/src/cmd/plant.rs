@@ -149,6 +149,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     // Real time: the loop of aea-rt (absolute 1 ms deadlines, SCHED_FIFO, pinned,
     // memory locked), set up after every allocation of the set-up above.
     let mut tracker = (!lockstep).then(ReactionTracker::new);
+    // Real time: where a frame's time goes (wall clock per phase, vDSO clock reads only).
+    let mut phases = (!lockstep).then(Phases::default);
     let rt_setup = (!lockstep).then(|| args.rt.apply("plant"));
     let mut rt_loop = rt_setup.as_ref().map(|s| args.rt.periodic("plant", s));
     let wall = Instant::now();
@@ -161,15 +163,18 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         let k = plant.frame();
         let m = *plant.measurements();
         let rt_frame = rt_loop.as_mut().map(|p| p.wait());
+        let mut lap = phases.as_ref().map(|_| aea_rt::os::monotonic_ns());
         if let Some(t) = tracker.as_mut() {
             t.published(k, aea_rt::os::monotonic_ns());
         }
         analog
             .publish(&analog_sample(k, &m))
             .map_err(|e| CliError::Failed(anyhow::anyhow!("analog: {e}")))?;
+        Phases::lap(&mut phases, &mut lap, Phase::Analog);
         if k.is_multiple_of(aea_rig::SYNC_FRAMES) {
             out.clear();
             node.publish(k, &m, &mut out);
+            Phases::lap(&mut phases, &mut lap, Phase::Encode);
             frames_sent += out.len() as u64;
             if let Some(l) = leader.as_mut() {
                 l.begin_step(k * 1_000_000, peer_timeout)
@@ -185,6 +190,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             } else {
                 send_all(bus.as_mut(), &out)?;
             }
+            Phases::lap(&mut phases, &mut lap, Phase::CanTx);
         }
         if !lockstep {
             let now_ns = aea_rt::os::monotonic_ns();
@@ -194,6 +200,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                     t.on_frame(f, now_ns);
                 }
             })?;
+            Phases::lap(&mut phases, &mut lap, Phase::CanRx);
         }
         let cmd: Commands = node.commands(k);
         stats.add(&m, &cmd);
@@ -207,8 +214,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                 .map_err(|e| CliError::Failed(anyhow::anyhow!("telemetry: {e}")))?;
             records += 1;
         }
+        Phases::lap(&mut phases, &mut lap, Phase::Telemetry);
         plant.set_disturbances(&node.disturbances(k));
         plant.step_frame(&cmd);
+        Phases::lap(&mut phases, &mut lap, Phase::Models);
         if let (Some(p), Some(f)) = (rt_loop.as_mut(), rt_frame.as_ref()) {
             p.end(f);
         }
@@ -225,6 +234,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             t.close();
             let mut v = crate::cmd::rt::loop_json(s, p);
             v["reaction"] = t.to_json();
+            if let Some(ph) = phases.as_ref() {
+                v["phases_us"] = ph.to_json();
+            }
             v
         }
         _ => serde_json::Value::Null,
@@ -256,4 +268,56 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             .map_err(|e| CliError::Failed(anyhow::anyhow!("{}: {e}", dir.display())))?;
     }
     Ok(())
+}
+
+/// The parts of a real-time plant frame, in order.
+#[derive(Debug, Clone, Copy)]
+enum Phase {
+    /// iceoryx2 analog sample (every frame).
+    Analog,
+    /// Encoding the CAN frames due (every 10 ms).
+    Encode,
+    /// Handing them to the CAN backend (one batch).
+    CanTx,
+    /// Draining the frames received (every frame).
+    CanRx,
+    /// Commands, statistics, the trace row and its telemetry record.
+    Telemetry,
+    /// The models' frame (`Plant::step_frame`).
+    Models,
+}
+
+const PHASES: [(&str, Phase); 6] = [
+    ("analog_publish", Phase::Analog),
+    ("can_encode", Phase::Encode),
+    ("can_send", Phase::CanTx),
+    ("can_drain", Phase::CanRx),
+    ("commands_stats_telemetry", Phase::Telemetry),
+    ("models", Phase::Models),
+];
+
+/// Wall-clock time per phase of the plant's real-time frame (allocation-free).
+#[derive(Default)]
+struct Phases {
+    h: [aea_rt::LatencyHist; 6],
+}
+
+impl Phases {
+    /// Records the time since `*lap` under `phase` and restarts the lap.
+    #[inline]
+    fn lap(this: &mut Option<Self>, lap: &mut Option<u64>, phase: Phase) {
+        if let (Some(p), Some(t0)) = (this.as_mut(), lap.as_mut()) {
+            let now = aea_rt::os::monotonic_ns();
+            p.h[phase as usize].record_ns(now.saturating_sub(*t0));
+            *t0 = now;
+        }
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        for (name, ph) in PHASES {
+            m.insert(name.into(), self.h[ph as usize].dist().to_json());
+        }
+        serde_json::Value::Object(m)
+    }
 }

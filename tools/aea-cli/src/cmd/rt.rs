@@ -273,7 +273,10 @@ pub fn loop_json(setup: &RtSetup, p: &aea_rt::Periodic) -> Value {
     v["stall_witness"] = match p.witness() {
         Some(w) => {
             let (cpu, priority) = w.placement();
+            let (wakeups, cost_ns) = w.cost();
             json!({
+                "wakeups": wakeups,
+                "cpu_ms": cost_ns as f64 / 1e6,
                 "cpu": cpu,
                 "priority": priority,
                 "period_us": aea_rt::witness::WITNESS_PERIOD_NS / 1000,

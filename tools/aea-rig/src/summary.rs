@@ -32,8 +32,64 @@ pub struct FrameStats {
     pub ecs_power_min_kw: f64,
     /// Lowest and highest generator voltage in the test phase, V.
     pub gen_voltage_range_v: (f64, f64),
+    /// The bus against MIL-STD-704F's 270 VDC steady-state limits.
+    pub envelope: Envelope,
     prev_cmd: Option<Commands>,
     critical_low: [bool; 4],
+}
+
+/// Excursions of the bus voltage out of MIL-STD-704F's 270 VDC steady-state bands
+/// (normal 250-280 V, abnormal 240-290 V: `plant_io::BUS_NORMAL_V`, `BUS_ABNORMAL_V`),
+/// frame by frame over the test phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Envelope {
+    /// Times the voltage left the normal band.
+    pub excursions: u32,
+    /// Frames outside the normal band.
+    pub frames_outside_normal: u64,
+    /// Frames outside the abnormal band too.
+    pub frames_outside_abnormal: u64,
+    /// Longest single excursion out of the normal band, frames.
+    pub longest_frames: u64,
+    /// Start of the first excursion, s.
+    pub first_at_s: Option<f64>,
+    current: u64,
+}
+
+impl Envelope {
+    fn add(&mut self, t_s: f64, v: f64) {
+        let (n, a) = (
+            crate::plant_io::BUS_NORMAL_V,
+            crate::plant_io::BUS_ABNORMAL_V,
+        );
+        if (n.0..=n.1).contains(&v) {
+            self.current = 0;
+            return;
+        }
+        if self.current == 0 {
+            self.excursions += 1;
+            self.first_at_s.get_or_insert(t_s);
+        }
+        self.current += 1;
+        self.longest_frames = self.longest_frames.max(self.current);
+        self.frames_outside_normal += 1;
+        if !(a.0..=a.1).contains(&v) {
+            self.frames_outside_abnormal += 1;
+        }
+    }
+
+    /// As JSON (durations in ms of 1 ms frames).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "normal_v": crate::plant_io::BUS_NORMAL_V,
+            "abnormal_v": crate::plant_io::BUS_ABNORMAL_V,
+            "excursions": self.excursions,
+            "outside_normal_ms": self.frames_outside_normal,
+            "outside_abnormal_ms": self.frames_outside_abnormal,
+            "longest_ms": self.longest_frames,
+            "first_at_s": self.first_at_s,
+        })
+    }
 }
 
 impl FrameStats {
@@ -53,6 +109,7 @@ impl FrameStats {
             ecs_mode_changes: 0,
             ecs_power_min_kw: f64::INFINITY,
             gen_voltage_range_v: (f64::INFINITY, f64::NEG_INFINITY),
+            envelope: Envelope::default(),
             prev_cmd: None,
             critical_low: [false; 4],
         }
@@ -78,6 +135,7 @@ impl FrameStats {
         self.ecs_power_min_kw = self.ecs_power_min_kw.min(m.ecs.power_kw);
         let (lo, hi) = self.gen_voltage_range_v;
         self.gen_voltage_range_v = (lo.min(m.gen_voltage_v), hi.max(m.gen_voltage_v));
+        self.envelope.add(m.t_s, m.gen_voltage_v);
         for (i, ch) in CRITICAL.iter().enumerate() {
             let low = m.gen_available && m.channels[*ch].supply_fraction < 0.999;
             if low && !self.critical_low[i] {
@@ -148,6 +206,26 @@ pub fn stats_json(s: &FrameStats) -> serde_json::Value {
         "ecs_power_min_kw": s.ecs_power_min_kw,
         "gen_voltage_min_v": s.gen_voltage_range_v.0,
         "gen_voltage_max_v": s.gen_voltage_range_v.1,
+        "bus_envelope": s.envelope.to_json(),
         "test_frames": s.frames(),
     })
+}
+
+#[cfg(test)]
+mod envelope_tests {
+    use super::Envelope;
+
+    #[test]
+    fn excursions_are_counted_with_their_length_and_band() {
+        let mut e = Envelope::default();
+        let v = [270.0, 249.0, 245.0, 230.0, 270.0, 285.0, 270.0];
+        for (k, v) in v.iter().enumerate() {
+            e.add(k as f64 * 1e-3, *v);
+        }
+        assert_eq!(e.excursions, 2);
+        assert_eq!(e.frames_outside_normal, 4);
+        assert_eq!(e.frames_outside_abnormal, 1);
+        assert_eq!(e.longest_frames, 3);
+        assert_eq!(e.first_at_s, Some(1e-3));
+    }
 }

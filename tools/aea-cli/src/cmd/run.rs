@@ -661,6 +661,9 @@ fn summarise(
         "ecs_power_min_kw": st["ecs_power_min_kw"],
         "sspc_switchings": st["sspc_switchings"],
         "ecs_mode_changes": st["ecs_mode_changes"],
+        "gen_voltage_min_v": st["gen_voltage_min_v"],
+        "gen_voltage_max_v": st["gen_voltage_max_v"],
+        "bus_envelope": st["bus_envelope"],
         "realtime_factor": plant["realtime_factor"],
         "wall_s": wall_s,
         "test_start_s": from,
@@ -900,6 +903,18 @@ fn print_summary(out: &Path, s: &Value) {
         f("first_threshold_crossing_s")
     );
     println!("  critical loads shed {}", s["critical_loads_shed"]);
+    let env = &s["bus_envelope"];
+    if env.is_object() {
+        println!(
+            "  bus envelope        {} excursions out of 250-280 V (MIL-STD-704F normal), {} ms in all, longest {} ms, {} ms out of 240-290 V; bus {:.1}..{:.1} V",
+            env["excursions"],
+            env["outside_normal_ms"],
+            env["longest_ms"],
+            env["outside_abnormal_ms"],
+            s["gen_voltage_min_v"].as_f64().unwrap_or(f64::NAN),
+            s["gen_voltage_max_v"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
     println!(
         "  ECS power min       {} kW, SSPC switchings {}, ECS mode changes {}",
         f("ecs_power_min_kw"),

@@ -58,6 +58,20 @@ struct Shared {
     wakeups: AtomicU64,
 }
 
+impl Shared {
+    fn new(armed: bool, stop: bool) -> Self {
+        Self {
+            due: (0..RING).map(|_| AtomicU64::new(0)).collect(),
+            woke: (0..RING).map(|_| AtomicU64::new(0)).collect(),
+            written: AtomicU64::new(0),
+            armed: AtomicBool::new(armed),
+            stop: AtomicBool::new(stop),
+            cpu_ns: AtomicU64::new(0),
+            wakeups: AtomicU64::new(0),
+        }
+    }
+}
+
 /// Why a witness could not be started.
 #[derive(Debug)]
 pub enum WitnessSpawnError {
@@ -104,15 +118,7 @@ impl StallWitness {
             return Err(WitnessSpawnError::NoPriorityAbove);
         }
         let priority = prio + 1;
-        let shared = Arc::new(Shared {
-            due: (0..RING).map(|_| AtomicU64::new(0)).collect(),
-            woke: (0..RING).map(|_| AtomicU64::new(0)).collect(),
-            written: AtomicU64::new(0),
-            armed: AtomicBool::new(false),
-            stop: AtomicBool::new(false),
-            cpu_ns: AtomicU64::new(0),
-            wakeups: AtomicU64::new(0),
-        });
+        let shared = Arc::new(Shared::new(false, false));
         let (tx, rx) = std::sync::mpsc::channel::<bool>();
         let s = Arc::clone(&shared);
         let thread = std::thread::Builder::new()
@@ -225,15 +231,7 @@ mod tests {
     use super::*;
 
     fn with_stalls(stalls: &[(u64, u64)]) -> StallWitness {
-        let shared = Arc::new(Shared {
-            due: (0..RING).map(|_| AtomicU64::new(0)).collect(),
-            woke: (0..RING).map(|_| AtomicU64::new(0)).collect(),
-            written: AtomicU64::new(0),
-            armed: AtomicBool::new(true),
-            stop: AtomicBool::new(true),
-            cpu_ns: AtomicU64::new(0),
-            wakeups: AtomicU64::new(0),
-        });
+        let shared = Arc::new(Shared::new(true, true));
         for (k, &(a, b)) in stalls.iter().enumerate() {
             shared.due[k].store(a, Ordering::Relaxed);
             shared.woke[k].store(b, Ordering::Relaxed);

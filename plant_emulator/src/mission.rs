@@ -85,8 +85,21 @@ impl Mission {
     /// Loads and checks a mission CSV.
     pub fn load(path: &Path) -> Result<Mission, ScenarioLoadError> {
         let file = path.display().to_string();
-        let err = |line: usize, field: &str, expected: &str| ScenarioLoadError::Mission {
+        let f = std::fs::File::open(path).map_err(|source| ScenarioLoadError::Read {
             file: file.clone(),
+            source,
+        })?;
+        Self::from_reader(f, &file)
+    }
+
+    /// Checks a mission CSV held in memory; `file` names it in the errors.
+    pub fn from_csv_str(text: &str, file: &str) -> Result<Mission, ScenarioLoadError> {
+        Self::from_reader(text.as_bytes(), file)
+    }
+
+    fn from_reader(input: impl std::io::Read, file: &str) -> Result<Mission, ScenarioLoadError> {
+        let err = |line: usize, field: &str, expected: &str| ScenarioLoadError::Mission {
+            file: file.to_string(),
             line,
             field: field.to_string(),
             expected: expected.to_string(),
@@ -94,14 +107,7 @@ impl Mission {
         let mut rdr = csv::ReaderBuilder::new()
             .comment(Some(b'#'))
             .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| match e.into_kind() {
-                csv::ErrorKind::Io(source) => ScenarioLoadError::Read {
-                    file: file.clone(),
-                    source,
-                },
-                other => err(1, "header", &format!("a CSV header ({other:?})")),
-            })?;
+            .from_reader(input);
         let headers = rdr
             .headers()
             .map_err(|_| err(1, "header", "a CSV header row"))?

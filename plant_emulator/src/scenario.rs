@@ -268,12 +268,26 @@ impl Scenario {
             file: file.clone(),
             source,
         })?;
-        let raw: RawScenario = toml::from_str(&text).map_err(|e| ScenarioLoadError::Syntax {
+        Self::from_toml_str(&text, path, Mission::load)
+    }
+
+    /// Parses and checks a scenario held in memory. `source` is the file it stands
+    /// for (named in the errors; `mission` is relative to its folder);
+    /// `load_mission` gets the mission CSV's path and loads it ([`Mission::load`]
+    /// reads the file, a test or a fuzzer may hand out a mission it holds).
+    pub fn from_toml_str(
+        text: &str,
+        source: &Path,
+        load_mission: impl FnOnce(&Path) -> Result<Mission, ScenarioLoadError>,
+    ) -> Result<Scenario, ScenarioLoadError> {
+        let path = source;
+        let file = path.display().to_string();
+        let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioLoadError::Syntax {
             file: file.clone(),
-            message: e.message().trim().to_string() + &span_note(&text, e.span()),
+            message: e.message().trim().to_string() + &span_note(text, e.span()),
         })?;
         let mission_path = path.parent().unwrap_or(Path::new(".")).join(&raw.mission);
-        let mission = Mission::load(&mission_path)?;
+        let mission = load_mission(&mission_path)?;
         let scen = Scenario {
             name: raw.name,
             description: raw.description,

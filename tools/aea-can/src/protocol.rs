@@ -185,7 +185,9 @@ pub fn parse_frame_message(msg: &str) -> Option<(CanFrame, SystemTime)> {
     let id = parse_id(w[1]).ok()?;
     let (sec, usec) = w[2].split_once('.')?;
     let sec: u64 = sec.parse().ok()?;
-    let usec: u32 = usec.parse().ok()?;
+    // Microseconds below one second, as `struct timeval` holds them: a longer
+    // field used to saturate into whole seconds (found by fuzzing).
+    let usec: u32 = usec.parse().ok().filter(|us| *us < 1_000_000)?;
     let hex: String = w[3..].concat();
     if !hex.len().is_multiple_of(2) || hex.len() > 16 {
         return None;
@@ -196,7 +198,9 @@ pub fn parse_frame_message(msg: &str) -> Option<(CanFrame, SystemTime)> {
         data[i] = u8::from_str_radix(s, 16).ok()?;
     }
     let frame = CanFrame::new(id, &data[..hex.len() / 2]).ok()?;
-    let ts = SystemTime::UNIX_EPOCH + Duration::new(sec, usec.saturating_mul(1000));
+    // Checked: a peer's seconds near u64::MAX overflowed `SystemTime + Duration`
+    // and panicked the client's reader (seen while fixing the fuzz finding above).
+    let ts = SystemTime::UNIX_EPOCH.checked_add(Duration::new(sec, usec * 1000))?;
     Some((frame, ts))
 }
 
@@ -264,6 +268,24 @@ mod tests {
         write_bcm_frame(&mut s, &f, ts);
         assert_eq!(s, "< frame 123 23.424242 01 F1  >");
         assert_eq!(parse_frame_message(&s), Some((f, ts)));
+    }
+
+    #[test]
+    fn frame_timestamps_out_of_range_are_refused() {
+        // Seconds past what SystemTime holds: None, not a panic.
+        assert_eq!(
+            parse_frame_message("< frame 123 18446744073709551615.999999 01 >"),
+            None
+        );
+        // A microsecond field of a second or more is not a timeval.
+        assert_eq!(parse_frame_message("< frame 123 23.424000001 01 >"), None);
+        assert_eq!(parse_frame_message("< frame 123 23.1000000 01 >"), None);
+        let ts = SystemTime::UNIX_EPOCH + Duration::new(23, 999_999_000);
+        let f = CanFrame::new(CanId::Standard(0x123), &[1]).unwrap();
+        assert_eq!(
+            parse_frame_message("< frame 123 23.999999 01 >"),
+            Some((f, ts))
+        );
     }
 
     #[test]

@@ -99,6 +99,11 @@ impl EmsCanRx {
 
     /// Handles one received frame at board time `now_us`.
     pub fn on_frame(&mut self, now_us: u64, f: &CanFrame) {
+        // The contract is 11-bit (aea.dbc): a 29-bit frame of the same number is
+        // another message, not a corrupt one of ours (it must not count against E2E).
+        if f.id().is_extended() {
+            return;
+        }
         let id = f.id().raw();
         let data = f.data();
         let Some((_, slot)) = self.slots.iter_mut().find(|(_, s)| s.meta.id == id) else {

@@ -263,6 +263,11 @@ impl PlantCanRx {
 
     /// Handles one received frame (anything not addressed to the plant is ignored).
     pub fn on_frame(&mut self, k: u64, f: &CanFrame) {
+        // The contract is 11-bit (aea.dbc): a 29-bit frame of the same number is
+        // another message, not a corrupt one of ours (it must not count against E2E).
+        if f.id().is_extended() {
+            return;
+        }
         let id = f.id().raw();
         let data = f.data();
         let slot = if id == self.cab.0 {

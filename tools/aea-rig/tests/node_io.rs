@@ -127,3 +127,23 @@ fn ems_frames_become_plant_commands_and_spoofs_are_rejected() {
     assert_eq!(safe.ecs_mode, c.ecs_mode);
     assert_eq!(rx.stats().watchdog_trips, 1);
 }
+
+#[test]
+fn extended_frames_of_the_same_number_are_not_ours() {
+    let m = measurements();
+    let mut tx = PlantCanTx::new(PlantContext {
+        engine_failed: true,
+        test_start_s: 150.0,
+    });
+    let mut frames = Vec::new();
+    tx.frames_due(0, &m, &mut frames);
+    let mut rx = EmsCanRx::new();
+    for f in &frames {
+        let ext = CanFrame::new(CanId::Extended(f.id().raw()), f.data()).expect("frame");
+        rx.on_frame(0, &ext);
+    }
+    // Neither applied nor held against the E2E receivers: the EMS saw nothing.
+    assert_eq!(rx.stats().rejected, 0);
+    rx.on_analog(0, 370.0, 269.5);
+    assert_ne!(rx.inputs(0).sspc_health.cab, InputHealth::Ok);
+}

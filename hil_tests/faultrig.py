@@ -5,6 +5,21 @@ frames of `aea.dbc` (`TEST_FaultCmd` 0x7D0, answered by `FIU_FaultAck` 0x7D1).
 
 Times are wall-clock seconds (`time.time()`, the same clock as the hub's frame stamps
 in real time), reported relative to the rig's start.
+
+vcan mode (`Rig(..., can_iface="vcan0")`, for a kernel with vcan: the throw-away VM of
+`scripts/vm/`): no hub; EMS and plant on `socketcan:IFACE`, the monitor and the sender
+python-can `interface="socketcan"` (the monitor in a process of its own, `MONITOR_CHILD`,
+optionally with kernel filters, `monitor_ids`). The monitor's frame stamps are then the
+kernel's receive stamps (`SO_TIMESTAMPNS`, `CLOCK_REALTIME`: the same clock as
+`time.time()`), so a monitor that lags behind the bus still dates every frame right;
+`snapshot`, `decoded` and `wait_ack` wait until the monitor has read up to the end of
+the window asked for (an ack counts when its stamp is within the timeout). The recorder
+is the monitor itself: it writes `can.log` (candump `-l`) at `stop()`; the recorder check
+compares what it read with what the kernel delivered to its socket (`tx_packets` of the
+interface without filters, the `matches` of its filters in /proc/net/can/rcvlist_fil
+with them) and reads the socket's drop counter (SO_RXQ_OVFL). There is no
+fault-insertion unit on a kernel bus: the bus kinds of `TEST_FaultCmd` are nobody's to
+apply (the hub's FIU applies them).
 """
 
 from __future__ import annotations
@@ -15,7 +30,10 @@ import os
 import pathlib
 import re
 import signal
+import socket
+import struct
 import subprocess
+import sys
 import threading
 import time
 
@@ -95,13 +113,102 @@ class Proc:
             return self.p.wait(5)
 
 
+# A filter no frame of the rig matches (an extended id nobody sends): a socket that only sends.
+_NOTHING = [{"can_id": 0x1FFFFFFF, "can_mask": 0x1FFFFFFF, "extended": True}]
+
+
+def iface_tx_packets(iface: str) -> int:
+    return int(pathlib.Path(f"/sys/class/net/{iface}/statistics/tx_packets").read_text())
+
+
+def _filter_matches(iface: str) -> int | None:
+    """Frames the kernel delivered to the monitor's filters (standard-id filters, mask
+    0x7FF: the rig's nodes set none, the sender's is an extended one)."""
+    try:
+        text = pathlib.Path("/proc/net/can/rcvlist_fil").read_text()
+    except OSError:
+        return None
+    n = 0
+    for line in text.splitlines():
+        f = line.split()
+        if len(f) >= 6 and f[0] == iface and f[2].lower() == "800007ff":
+            n += int(f[5])
+    return n
+
+
+# One monitor record: stamp, id (0xFFFFFFFF: "bus silent since stamp"), dlc, data, the
+# socket's drop counter.
+_REC = struct.Struct("=dIB3x8sI")
+
+# The monitor in vcan mode, a process of its own: python-can's socketcan bus (bind, kernel
+# filters, SO_TIMESTAMPNS), its socket read as python-can's `capture_message` does, plus the
+# socket's drop counter (SO_RXQ_OVFL); records go to the rig in batches (every 64 frames
+# or 10 ms). Under software emulation `Bus.recv` costs ~1 ms of CPU a frame (~10x this
+# loop), and a reader thread inside the test process starves whenever the criteria
+# compute (the GIL): the bus is ~1400 frames/s.
+MONITOR_CHILD = r"""
+import os, socket, struct, sys, time
+import can
+iface, ids = sys.argv[1], [int(x) for x in sys.argv[2].split(",") if x]
+filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids] or None
+bus = can.Bus(interface="socketcan", channel=iface, can_filters=filters)
+sock = bus.socket
+for opt in (getattr(socket, "SO_RCVBUFFORCE", 33), socket.SO_RCVBUF):
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, opt, 64 << 20)
+        break
+    except OSError:
+        pass
+SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
+sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+sock.settimeout(0.1)
+rec = struct.Struct("=dIB3x8sI").pack
+ts, u32 = struct.Struct("@ll").unpack_from, struct.Struct("=I").unpack_from
+head = struct.Struct("=IB").unpack_from
+os.write(1, b"R")
+buf, last, drops = [], time.monotonic(), 0
+while True:
+    try:
+        cf, anc, _, _ = sock.recvmsg(72, 128)
+    except socket.timeout:
+        buf.append(rec(time.time() - 0.1, 0xFFFFFFFF, 0, b"", drops))
+        os.write(1, b"".join(buf))
+        buf.clear()
+        continue
+    can_id, dlc = head(cf)
+    if can_id & 0xE0000000:
+        continue
+    t = None
+    for level, kind, data in anc:
+        if level == socket.SOL_SOCKET and kind == 35:  # SO_TIMESTAMPNS
+            sec, ns = ts(data)
+            t = sec + ns * 1e-9
+        elif level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL:
+            drops = u32(data)[0]
+    buf.append(rec(t if t is not None else time.time(), can_id, dlc, cf[8:8 + dlc], drops))
+    now = time.monotonic()
+    if len(buf) >= 64 or now - last > 0.01:
+        os.write(1, b"".join(buf))
+        buf.clear()
+        last = now
+"""
+
+
 class Rig:
-    """Hub + EMS + plant in real time, with a monitor of every frame."""
+    """Hub + EMS + plant in real time, with a monitor of every frame (vcan mode, `can_iface`:
+    EMS + plant on a kernel CAN interface, no hub)."""
 
     def __init__(self, aea_bin, dbc_path, out: pathlib.Path, until_s: float, bitrate: int = 500_000,
-                 rt_priority: int = 50):
+                 rt_priority: int = 50, can_iface: str | None = None, cpus: tuple[int, int] | None = (0, 1),
+                 monitor_ids: list[int] | None = None):
         self.aea, self.out, self.until_s = str(aea_bin), out, until_s
         self.bitrate, self.rt_priority = bitrate, rt_priority
+        self.iface, self.cpus, self.monitor_ids = can_iface, cpus, monitor_ids
+        self.hub = None
+        self.latest = 0.0  # newest frame stamp the monitor has read
+        self.idle_since = None  # wall time from which the monitor found the bus silent
+        self.max_lag = 0.0  # the monitor's worst read delay behind a frame's stamp, s (vcan mode)
+        self.by_id: dict[int, tuple[list[float], list]] = {}  # vcan mode: (times, frames) per id
         self.db = cantools.database.load_file(str(dbc_path))
         self.frames: list[tuple[float, int, bytes]] = []
         self.times: list[float] = []
@@ -116,9 +223,14 @@ class Rig:
 
     # --- processes -------------------------------------------------------------
     def _rt(self, cpu: int) -> list[str]:
-        return ["--rt-priority", str(self.rt_priority), "--cpu", str(cpu)]
+        argv = ["--rt-priority", str(self.rt_priority)]
+        if self.cpus is not None:
+            argv += ["--cpu", str(self.cpus[cpu])]
+        return argv
 
     def start(self):
+        if self.iface:
+            return self._start_socketcan()
         self.t0 = time.time()
         hub_argv = [self.aea, "hub", "--listen", "127.0.0.1:0", "--record", str(self.out / "can.log"),
                     "--stats-json", str(self.out / "hub.json")]
@@ -136,6 +248,62 @@ class Rig:
         threading.Thread(target=self._discard, daemon=True).start()
         self.start_ems()
         self.start_plant()
+
+    def _start_socketcan(self):
+        self.t0 = time.time()
+        self.url = f"socketcan:{self.iface}"
+        ids = ",".join(str(i) for i in sorted(set(self.monitor_ids or [])))
+        # The monitor: a python-can socketcan bus in its own process (see MONITOR_CHILD).
+        self.mon = subprocess.Popen([sys.executable, "-c", MONITOR_CHILD, self.iface, ids],
+                                    stdout=subprocess.PIPE, stderr=open(self.out / "monitor.log", "a"))
+        if self.mon.stdout.read(1) != b"R":
+            raise RuntimeError(f"the monitor did not start: {(self.out / 'monitor.log').read_text()[-2000:]}")
+        self.sender = can.Bus(interface="socketcan", channel=self.iface, can_filters=_NOTHING)
+        # Nothing else is on this bus: the count of frames it carries starts here.
+        self.tx0 = iface_tx_packets(self.iface)
+        self.kernel_drops = 0
+        self.mon_thread = threading.Thread(target=self._watch_socketcan, daemon=True)
+        self.mon_thread.start()
+        self.start_ems()
+        self.start_plant()
+
+    def _watch_socketcan(self):
+        """Takes the monitor process's records off its pipe, in bulk."""
+        fd = self.mon.stdout.fileno()
+        size = _REC.size
+        frames, times, lock, by_id = self.frames, self.times, self.lock, self.by_id
+        rest = b""
+        while True:
+            chunk = os.read(fd, 1 << 16)
+            if not chunk:
+                break
+            chunk = rest + chunk
+            n = len(chunk) // size * size
+            rest = chunk[n:]
+            recs = list(_REC.iter_unpack(chunk[:n]))
+            if not recs:
+                continue
+            with lock:
+                for t, can_id, dlc, data, drops in recs:
+                    if can_id == 0xFFFFFFFF:  # the child's "bus silent since t"
+                        self.idle_since = t
+                        continue
+                    if times and t < times[-1]:
+                        t = times[-1]  # keep the index sorted
+                    f = (t, can_id, data[:dlc])
+                    frames.append(f)
+                    times.append(t)
+                    ix = by_id.get(can_id)
+                    if ix is None:
+                        ix = by_id[can_id] = ([], [])
+                    ix[0].append(t)
+                    ix[1].append(f)
+                    self.latest = t
+                    self.idle_since = None
+                    self.kernel_drops = drops
+            lag = time.time() - self.latest
+            if lag > self.max_lag and self.idle_since is None:
+                self.max_lag = lag
 
     def start_ems(self):
         self.ems = Proc("ems", [self.aea, "ems", str(SCENARIO), "--can", self.url, "--shm", self.shm,
@@ -171,6 +339,8 @@ class Rig:
 
     def stop(self) -> dict:
         """Stops everything; returns the recorder check (can.log lines vs hub count)."""
+        if self.iface:
+            return self._stop_socketcan()
         self._stop.set()
         codes = {}
         for p in [self.plant, self.ems]:
@@ -189,9 +359,64 @@ class Rig:
                 "can_log_lines": lines, "tap_drops": hub["tap_drops"], "faults": hub.get("faults"),
                 "client_drops": hub.get("client_drops")}
 
+    def _stop_socketcan(self) -> dict:
+        """Stops the nodes, lets the monitor read the rest of the bus, writes can.log from what
+        it read. The recorder check: frames read == frames the kernel delivered to the monitor's
+        socket (all the interface carried, `tx_packets`, without filters; the `matches` of its
+        filters in /proc/net/can/rcvlist_fil with them), and no frame dropped by the socket
+        (SO_RXQ_OVFL)."""
+        codes = {}
+        for p in [self.plant, self.ems]:
+            codes[p.name] = p.stop()
+        try:
+            self.sender.shutdown()
+        except Exception:
+            pass
+        carried = iface_tx_packets(self.iface) - self.tx0
+        delivered = carried if not self.monitor_ids else None
+        deadline = time.time() + 60.0
+        while time.time() < deadline:
+            if self.monitor_ids:
+                delivered = _filter_matches(self.iface)
+            with self.lock:
+                n = len(self.frames)
+            if delivered is not None and n >= delivered and self.idle_since is not None:
+                break
+            time.sleep(0.1)
+        self.mon.terminate()
+        try:
+            self.mon.wait(10)
+        except subprocess.TimeoutExpired:
+            self.mon.kill()
+            self.mon.wait(5)
+        self.mon_thread.join(5.0)
+        with self.lock:
+            frames = list(self.frames)
+        with open(self.out / "can.log", "w") as f:
+            for t, fid, data in frames:
+                f.write(f"({t:.6f}) {self.iface} {fid:03X}#{data.hex().upper()}\n")
+        with open(self.out / "can.log") as f:
+            lines = sum(1 for _ in f)
+        return {"mode": "socketcan", "iface": self.iface, "codes": codes, "bus_frames": carried,
+                "delivered": delivered, "monitor_frames": len(frames), "kernel_drops": self.kernel_drops,
+                "filtered": bool(self.monitor_ids), "can_log_lines": lines,
+                "monitor_max_lag_s": round(self.max_lag, 3)}
+
     # --- time and frames -------------------------------------------------------
     def now(self) -> float:
         return time.time()
+
+    def _caught_up(self, t: float, timeout: float = 5.0, early=None):
+        """vcan mode: waits until the monitor has read every frame stamped before `t` (or
+        has found the bus silent since `t`); `t` may be in the future (up to `timeout`);
+        `early()` true ends the wait at once."""
+        deadline = time.time() + timeout
+        while self.latest < t:
+            idle = self.idle_since
+            now = time.time()
+            if (idle is not None and idle >= t) or now >= deadline or (early is not None and early()):
+                return
+            time.sleep(0.005)
 
     def rel(self, t: float | None) -> float | None:
         return None if t is None else t - self.t0
@@ -204,6 +429,8 @@ class Rig:
             time.sleep(min(d, 0.05))
 
     def snapshot(self, t_from: float = 0.0, t_to: float = float("inf")) -> list[tuple[float, int, bytes]]:
+        if self.iface and t_to != float("inf"):
+            self._caught_up(min(t_to, time.time()))
         with self.lock:
             i = bisect.bisect_left(self.times, t_from)
             j = bisect.bisect_left(self.times, t_to)
@@ -214,6 +441,8 @@ class Rig:
         `e2e_only`, frames that fail their E2E check are left out (not what the node sent)."""
         msg = self.db.get_message_by_name(name)
         data_id = _e2e_id(self.db, msg)
+        if self.iface:
+            return self._decoded_cached(msg, data_id, t_from, t_to, e2e_only)
         out = []
         for t, fid, data in self.snapshot(t_from, t_to):
             if fid != msg.frame_id:
@@ -224,6 +453,26 @@ class Rig:
                 out.append((t, msg.decode(data, decode_choices=False)))
             except Exception:
                 continue
+        return out
+
+    def _decoded_cached(self, msg, data_id, t_from, t_to, e2e_only):
+        """`decoded` with the E2E check and the decoding of each distinct payload done once
+        (vcan mode: python under software emulation is ~20x slower, and the criteria decode
+        the same windows many times; payloads repeat every 16 counter values)."""
+        cache = self._cache.setdefault(msg.frame_id, {})
+        out = []
+        for t, fid, data in self.id_window(msg.frame_id, t_from, t_to):
+            hit = cache.get(data)
+            if hit is None:
+                try:
+                    dec = msg.decode(data, decode_choices=False)
+                except Exception:
+                    dec = None
+                hit = cache[data] = (bool(data_id) and not e2e_ok(data_id, data), dec)
+            bad_e2e, dec = hit
+            if dec is None or (e2e_only and bad_e2e):
+                continue
+            out.append((t, dec))
         return out
 
     def first(self, name: str, pred, t_from: float, t_to: float, e2e_only: bool = True):
@@ -239,9 +488,24 @@ class Rig:
                 r = t
         return r
 
+    def id_window(self, frame_id: int, t_from: float = 0.0, t_to: float = float("inf")):
+        """vcan mode: the frames of one id in [t_from, t_to), from the per-id index."""
+        if t_to != float("inf"):
+            self._caught_up(min(t_to, time.time()))
+        with self.lock:
+            ix = self.by_id.get(frame_id)
+            if ix is None:
+                return []
+            i = bisect.bisect_left(ix[0], t_from)
+            j = bisect.bisect_left(ix[0], t_to)
+            return ix[1][i:j]
+
     def gap(self, frame_id: int, t_from: float, t_to: float, longer_than: float):
         """Start of the first silence of `frame_id` longer than `longer_than` s in the window."""
-        ts = [t for t, fid, _ in self.snapshot(t_from, t_to) if fid == frame_id]
+        if self.iface:
+            ts = [t for t, _, _ in self.id_window(frame_id, t_from, t_to)]
+        else:
+            ts = [t for t, fid, _ in self.snapshot(t_from, t_to) if fid == frame_id]
         prev = t_from
         for t in ts + [t_to]:
             if t - prev > longer_than:
@@ -265,13 +529,17 @@ class Rig:
     def acks(self, seq: int, t_from: float):
         """(t, status, applier) of every FIU_FaultAck of `seq` since `t_from`."""
         out = []
-        for t, fid, data in self.snapshot(t_from):
+        for t, fid, data in (self.id_window(0x7D1, t_from) if self.iface else self.snapshot(t_from)):
             if fid == 0x7D1 and len(data) >= 3 and data[0] == seq:
                 out.append((t, data[1] >> 5, data[2] & 0x0F))
         return out
 
     def wait_ack(self, seq: int, t_from: float, timeout: float = 1.0):
         deadline = time.time() + timeout
+        if self.iface:  # judged on the kernel stamps, whenever the monitor reads them
+            self._caught_up(deadline, timeout=timeout + 10.0, early=lambda: self.acks(seq, t_from))
+            a = [x for x in self.acks(seq, t_from) if x[0] <= deadline]
+            return a[0] if a else None
         while time.time() < deadline:
             a = self.acks(seq, t_from)
             if a:
@@ -283,6 +551,11 @@ class Rig:
         self.sender.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
 
     def last_frame(self, frame_id: int):
+        if self.iface:
+            self._caught_up(time.time() - 0.002, timeout=1.0)  # the newest, not a lagging view
+            with self.lock:
+                ix = self.by_id.get(frame_id)
+                return (ix[1][-1][0], ix[1][-1][2]) if ix else None
         for t, fid, data in reversed(self.snapshot()):
             if fid == frame_id:
                 return t, data

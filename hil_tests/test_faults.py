@@ -82,6 +82,7 @@ class Result:
     passed: bool = False
     errors: list[str] = field(default_factory=list)
     end: float | None = None
+    fault_end: float | None = None
 
 
 @dataclass
@@ -95,6 +96,9 @@ class Case:
     recovery_s: float = 2.0
     check: Callable | None = None  # (rig, t_inject, t_end, t_to) -> [errors]
     detect_limit_s: float = DETECT_LIMIT_S
+    # Essential channels the fault itself cuts (the physics, not the EMS): their SSPC
+    # state is not held against the case; the EMS must still never command them down.
+    critical_exempt: tuple = ()
 
 
 # --- predicates over the recorded bus ---------------------------------------------------
@@ -343,13 +347,23 @@ def frames_keep_flowing(rig, a, end, b):
     return [f"EPGS_Status carried {n} frames in {end - a:.2f} s, expected about {expect:.0f}"] if n < 0.8 * expect else []
 
 
-def engine_faults_rejected(rig):
-    t = rig.now()
-    for kind in (GEN_FAIL, GEN_DERATE, LOAD_OVERDRAW):
-        seq = rig.fault(kind, 0, 0, 500, 1.0)
-        ack = rig.wait_ack(seq, t - 0.05)
-        assert ack and ack[1] == REJECTED and ack[2] == APPLIER_PLANT, (kind, ack)
-    return t, rig.now()
+def load_above(msg, kw):
+    def det(rig, a, b):
+        return rig.first(msg, lambda d: d["Power"] > kw, a, b)
+
+    return det
+
+
+def load_below(msg, kw):
+    def rec(rig, a, b):
+        return rig.first(msg, lambda d: d["Power"] < kw, a, b)
+
+    return rec
+
+
+def ems_never_commands_critical_down(rig, a, end, b):
+    bad = rig.first("EMS_Status", lambda d: d["CriticalViolations"] != 0, a, b)
+    return [f"EMS_Status.CriticalViolations at {rig.rel(bad):.3f} s"] if bad else []
 
 
 CASES_A = [
@@ -441,13 +455,25 @@ CASES_A = [
     Case("sspc_stuck_closed_fcs", "SSPC_STUCK_CLOSED ch 8 FCS (essential) 1 s",
          fiu(SSPC_STUCK_CLOSED, 0, 8, applier=APPLIER_PLANT), signal_is("SSPC_EssState", "FcsState", 6),
          "SSPC_EssState FAIL_CLOSED", signal_not("SSPC_EssState", "FcsState", 6)),
-    Case("sspc_stuck_open_fcs_rejected", "SSPC_STUCK_OPEN ch 8 FCS: needs an engine hook, REJECTED",
-         fiu(SSPC_STUCK_OPEN, 0, 8, applier=APPLIER_PLANT, status=REJECTED), None, "ack REJECTED", None),
+    Case("sspc_stuck_open_fcs", "SSPC_STUCK_OPEN ch 8 FCS (essential, in the engine: its load is cut) 0.5 s",
+         fiu(SSPC_STUCK_OPEN, 0, 8, 0, 0.5, applier=APPLIER_PLANT), signal_is("SSPC_EssState", "FcsState", 5),
+         "SSPC_EssState FAIL_OPEN", signal_not("SSPC_EssState", "FcsState", 5),
+         check=ems_never_commands_critical_down, critical_exempt=("Fcs",)),
     Case("ecs_cannot_reduce", "ECS_CANNOT_REDUCE 2 s", fiu(ECS_CANNOT_REDUCE, 0, 0, 0, 2.0, applier=APPLIER_PLANT),
          signal_is("ECS_Status", "EcsStallMarginLow", 1), "ECS_Status.EcsStallMarginLow",
          signal_is("ECS_Status", "EcsStallMarginLow", 0), check=ecs_floor_respected),
-    Case("engine_faults_rejected", "GEN_FAIL, GEN_DERATE, LOAD_OVERDRAW: need engine hooks, REJECTED",
-         engine_faults_rejected, None, "ack REJECTED", None),
+    # physical faults in the plant's engine
+    Case("gen_fail_0s5", "GEN_FAIL 0.5 s: the only generator off line (blackout), then re-excited by its GCU",
+         fiu(GEN_FAIL, 0, 0, 0, 0.5, applier=APPLIER_PLANT), all_of(signal_is("EPGS_Status", "GenTripped", 1), envelope_bad),
+         "EPGS_Status.GenTripped + HVDC_BusStatus.BusEnvelope",
+         all_of(signal_is("EPGS_Status", "GenTripped", 0), envelope_ok), recovery_s=2.0,
+         check=ems_never_commands_critical_down, critical_exempt=tuple(ESS)),
+    Case("gen_derate_50pct", "GEN_DERATE 50 % 1 s (a 120 kW current limit: above what the EMS lets the loads draw)",
+         fiu(GEN_DERATE, 0, 0, 500, 1.0, applier=APPLIER_PLANT), signal_is("EPGS_Status", "GenDerated", 1),
+         "EPGS_Status.GenDerated", signal_is("EPGS_Status", "GenDerated", 0)),
+    Case("load_overdraw_avionics", "LOAD_OVERDRAW avionics 1.5 x (3 kW on its 2.5 kW channel) 1 s",
+         fiu(LOAD_OVERDRAW, 0, 10, 500, 1.0, applier=APPLIER_PLANT), load_above("LoadMeas_Avionics", 2.8),
+         "LoadMeas_Avionics.Power > 2.8 kW", load_below("LoadMeas_Avionics", 2.2)),
     # spoofed and hostile traffic
     Case("spoof_ips_cmd_bad_crc", "spoofed EMS_SspcCmdIps (IPS off) with a bad CRC, 100 Hz 1 s",
          spoof_ips_bad_crc, None, "rejected by the plant's E2E", None, check=ips_never_below_half),
@@ -538,10 +564,12 @@ CASES_B = [
 
 # --- the runner ------------------------------------------------------------------------
 
-def critical_errors(rig, a, b):
+def critical_errors(rig, a, b, exempt=()):
     errs = []
     for t, d in rig.decoded("SSPC_EssState", a, b):
         for c in ESS:
+            if c in exempt:
+                continue
             if d[f"{c}Actual"] < 100 or d[f"{c}State"] not in (1, 6):
                 errs.append(f"critical {c} at {d[f'{c}Actual']} % state {d[f'{c}State']} at {rig.rel(t):.3f} s")
                 return errs
@@ -560,6 +588,7 @@ def run_case(rig: Rig, case: Case) -> Result:
         res.injected = rig.rel(rig.now())
         return res
     res.injected = rig.rel(t_inj)
+    res.fault_end = rig.rel(t_end)
     limit = t_end + case.recovery_s
     if case.recover is not None:
         rig.sleep_until(t_end + 0.15)
@@ -586,7 +615,7 @@ def run_case(rig: Rig, case: Case) -> Result:
             res.errors.append(f"not recovered within {case.recovery_s} s of the fault's end")
     else:
         res.recovered = rig.rel(t_end)
-    res.errors += critical_errors(rig, t_inj - 0.05, t_to)
+    res.errors += critical_errors(rig, t_inj - 0.05, t_to, case.critical_exempt)
     bad_env = rig.last("HVDC_BusStatus", lambda d: d["BusEnvelope"] != 0, t_inj, t_to)
     if bad_env is not None and bad_env > t_end + ENVELOPE_RECOVERY_S:
         res.errors.append(f"bus outside its normal envelope at {rig.rel(bad_env):.3f} s, "
@@ -594,21 +623,28 @@ def run_case(rig: Rig, case: Case) -> Result:
     if case.check is not None:
         res.errors += case.check(rig, t_inj, t_end, t_to)
     for p in (rig.hub, rig.ems, rig.plant):
-        if not p.alive():
+        if p is not None and not p.alive():  # no hub in vcan mode
             res.errors.append(f"{p.name} exited with {p.p.returncode}")
     res.passed = not res.errors
     return res
 
 
-def campaign(rig: Rig, cases: list[Case], baseline_s: float = 2.0) -> tuple[list[Result], dict]:
+def campaign(rig: Rig, cases: list[Case], baseline_s: float = 2.0,
+             slice_prefix: str = "", settle_s: float | None = None) -> tuple[list[Result], dict]:
+    """`settle_s`: the baseline window starts that long after the rig is up (default: 1 s
+    after the rig's start, before its processes started)."""
     rig.start()
     try:
+        b_from = rig.t0 + 1.0
+        if settle_s is not None:
+            time.sleep(settle_s)
+            b_from = rig.now()
         time.sleep(baseline_s)
         t = rig.now()
         results = []
         base = Result("baseline", f"no fault, {baseline_s} s", injected=0.0, detect_by="-")
-        base.errors = critical_errors(rig, rig.t0 + 1.0, t)
-        deg = rig.first("EMS_Status", lambda d: d["EmsDegraded"] == 1, rig.t0 + 1.0, t)
+        base.errors = critical_errors(rig, b_from, t)
+        deg = rig.first("EMS_Status", lambda d: d["EmsDegraded"] == 1, b_from, t)
         if deg is not None:
             base.errors.append(f"EMS degraded without a fault at {rig.rel(deg):.3f} s")
         base.passed = not base.errors
@@ -621,7 +657,7 @@ def campaign(rig: Rig, cases: list[Case], baseline_s: float = 2.0) -> tuple[list
     for r in results:
         if not r.passed and r.injected is not None:
             candump_slice(rig.out / "can.log", rig.t0 + r.injected - 0.5, (r.end or rig.now()) + 0.5,
-                          ARTIFACTS / f"{r.name}.log")
+                          ARTIFACTS / f"{slice_prefix}{r.name}.log")
     return results, rec
 
 
@@ -633,30 +669,40 @@ def _plant_json(out):
         return None
 
 
-def write_table(all_results: dict[str, tuple[list[Result], dict]]):
+def write_table(all_results: dict[str, tuple[list[Result], dict]], stem: str = "fault_campaign",
+                title: str = "Fault campaign", notes: list[str] | None = None):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    lines = ["# Fault campaign", "",
-             "Times in s since the run's start (wall clock, real time); detect/recover latencies in ms "
-             "from the injection / from the fault's end.", ""]
+    lines = [f"# {title}", "",
+             "Times in s since the run's start (wall clock, real time). detect ms: from the injection "
+             "to the detection; fault ms: how long the fault lasted; recover ms: from the fault's end to "
+             "the recovery.", "", *(notes or [])]
     js = {}
     for run, (results, rec) in all_results.items():
-        lines += [f"## {run}", "",
-                  f"recorder: can.log {rec['can_log_lines']} lines, hub carried {rec['hub_frames']} frames, "
-                  f"recorded {rec['recorded']}, tap drops {rec['tap_drops']}, client drops {rec['client_drops']}; "
-                  f"hub FIU counters {rec['faults']}; exit codes {rec['codes']}", "",
-                  "| case | fault | injected at | detected at | recovered at | detect ms | recover ms | detected by | pass |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        if rec.get("mode") == "socketcan":  # vcan mode: the monitor is the recorder
+            recorder = (f"recorder (the monitor, kernel stamps): can.log {rec['can_log_lines']} lines, monitor read "
+                        f"{rec['monitor_frames']} frames of the {rec['delivered']} the kernel delivered to it "
+                        f"({'its filters' if rec['filtered'] else 'all'} of the {rec['bus_frames']} {rec['iface']} "
+                        f"carried), socket drops {rec['kernel_drops']}, monitor's worst lag {rec['monitor_max_lag_s']} s; "
+                        f"exit codes {rec['codes']}; plant {rec.get('plant_json')}")
+        else:
+            recorder = (f"recorder: can.log {rec['can_log_lines']} lines, hub carried {rec['hub_frames']} frames, "
+                        f"recorded {rec['recorded']}, tap drops {rec['tap_drops']}, client drops {rec['client_drops']}; "
+                        f"hub FIU counters {rec['faults']}; exit codes {rec['codes']}")
+        lines += [f"## {run}", "", recorder, "",
+                  "| case | fault | injected at | detected at | recovered at | detect ms | fault ms | recover ms | detected by | pass |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for r in results:
             def f(x):
                 return "-" if x is None else f"{x:.3f}"
-            dl = "-" if r.detected is None or r.injected is None else f"{1000 * (r.detected - r.injected):.0f}"
-            lines.append(f"| {r.name} | {r.what} | {f(r.injected)} | {f(r.detected)} | {f(r.recovered)} | {dl} | "
-                         f"{'-' if r.recovered is None or r.injected is None else f'{1000 * (r.recovered - r.injected):.0f}'} | "
+            def ms(a, b):
+                return "-" if a is None or b is None else f"{1000 * (b - a):.0f}"
+            lines.append(f"| {r.name} | {r.what} | {f(r.injected)} | {f(r.detected)} | {f(r.recovered)} | "
+                         f"{ms(r.injected, r.detected)} | {ms(r.injected, r.fault_end)} | {ms(r.fault_end, r.recovered)} | "
                          f"{r.detect_by} | {'PASS' if r.passed else 'FAIL: ' + '; '.join(r.errors)} |")
         lines.append("")
         js[run] = {"recorder": rec, "cases": [r.__dict__ for r in results]}
-    (ARTIFACTS / "fault_campaign.md").write_text("\n".join(lines) + "\n")
-    (ARTIFACTS / "fault_campaign.json").write_text(json.dumps(js, indent=1, default=str))
+    (ARTIFACTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    (ARTIFACTS / f"{stem}.json").write_text(json.dumps(js, indent=1, default=str))
 
 
 _RESULTS: dict[str, tuple[list[Result], dict]] = {}

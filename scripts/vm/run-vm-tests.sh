@@ -5,14 +5,18 @@
 # kernel (unpacked, never installed) with this machine's own root filesystem
 # (read-only) under QEMU software emulation: virtme-ng, `vng --disable-kvm`.
 # Inside, guest-tests.sh loads vcan and runs the backend conformance suite
-# and a python-can `interface="socketcan"` exchange. Binaries are built here
-# first: code in the VM runs ~20x slower.
+# and a python-can `interface="socketcan"` exchange, then the fault campaign's
+# bus-independent cases with EMS and plant on socketcan:vcan0 (its table lands
+# in hil_tests/artifacts/, the one host directory the guest may write). Binaries
+# are built here first (the rig's `aea` in release): code in the VM runs ~20x
+# slower.
 #
 # On a host whose kernel has vcan, the same tests run directly, without a VM.
 #
 # Environment: CARGO_TARGET_DIR (default target/), AEA_VM_CACHE, AEA_VENV,
 # AEA_VM_KERNEL_PKG (see setup.sh), AEA_VM_TIMEOUT (seconds, default 900),
-# AEA_VM_FORCE=1 (use the VM even if the host has vcan).
+# AEA_VM_FORCE=1 (use the VM even if the host has vcan), AEA_VM_FAULTS=0 (leave
+# out the fault campaign).
 # Exits 0 when everything passed, non-zero otherwise; prints its wall time.
 set -euo pipefail
 
@@ -45,7 +49,10 @@ for line in sys.stdin:
 ' | tail -n 1)
 (cd "$REPO" && cargo build -q -p aea-can --example can_echo)
 ECHO_BIN=$CARGO_TARGET_DIR/debug/examples/can_echo
-[ -x "$CONF_BIN" ] && [ -x "$ECHO_BIN" ] || { echo "run-vm-tests: test binaries missing"; exit 1; }
+(cd "$REPO" && cargo build -q --release -p aea-cli --bin aea)
+AEA_BIN=$CARGO_TARGET_DIR/release/aea
+[ -x "$CONF_BIN" ] && [ -x "$ECHO_BIN" ] && [ -x "$AEA_BIN" ] || { echo "run-vm-tests: test binaries missing"; exit 1; }
+mkdir -p "$REPO/hil_tests/artifacts"
 wall "binaries built"
 
 host_has_vcan() {
@@ -60,7 +67,7 @@ host_has_vcan() {
 if [ "${AEA_VM_FORCE:-0}" != 1 ] && host_has_vcan; then
     echo "run-vm-tests: this kernel has vcan: running the tests directly"
     rc=0
-    "$HERE/guest-tests.sh" "$CONF_BIN" "$ECHO_BIN" || rc=$?
+    "$HERE/guest-tests.sh" "$CONF_BIN" "$ECHO_BIN" "$AEA_BIN" || rc=$?
     wall "host tests rc $rc"
     exit $rc
 fi
@@ -69,8 +76,8 @@ echo "run-vm-tests: booting $KIMG under QEMU (software emulation)"
 LOG=$(mktemp)
 rc=0
 PATH=$VENV/bin:$PATH timeout "${AEA_VM_TIMEOUT:-900}" \
-    vng --run "$KIMG" --disable-kvm --memory 2G --cpus 2 \
-    --exec "AEA_VENV=$VENV $HERE/guest-tests.sh $CONF_BIN $ECHO_BIN" \
+    vng --run "$KIMG" --disable-kvm --memory 2G --cpus 2 --rwdir "$REPO/hil_tests/artifacts" \
+    --exec "AEA_VENV=$VENV AEA_VM_FAULTS=${AEA_VM_FAULTS:-1} $HERE/guest-tests.sh $CONF_BIN $ECHO_BIN $AEA_BIN" \
     </dev/null 2>&1 | tee "$LOG" || rc=$?
 # The guest's own verdict, in case the VM's exit status is lost.
 if ! grep -q "AEA_VM_RESULT=0" "$LOG"; then

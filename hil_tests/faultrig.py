@@ -209,6 +209,7 @@ class Rig:
         self.idle_since = None  # wall time from which the monitor found the bus silent
         self.max_lag = 0.0  # the monitor's worst read delay behind a frame's stamp, s (vcan mode)
         self.by_id: dict[int, tuple[list[float], list]] = {}  # vcan mode: (times, frames) per id
+        self._peeks: dict[int, can.BusABC] = {}  # vcan mode: one filtered socket per peeked id
         self.db = cantools.database.load_file(str(dbc_path))
         self.frames: list[tuple[float, int, bytes]] = []
         self.times: list[float] = []
@@ -368,10 +369,11 @@ class Rig:
         codes = {}
         for p in [self.plant, self.ems]:
             codes[p.name] = p.stop()
-        try:
-            self.sender.shutdown()
-        except Exception:
-            pass
+        for b in [self.sender, *self._peeks.values()]:
+            try:
+                b.shutdown()
+            except Exception:
+                pass
         carried = iface_tx_packets(self.iface) - self.tx0
         delivered = carried if not self.monitor_ids else None
         deadline = time.time() + 60.0
@@ -547,15 +549,30 @@ class Rig:
             time.sleep(0.01)
         return None
 
+    def _peek(self, frame_id: int):
+        """vcan mode: the newest frame of `frame_id` as the bus has it now, read from a
+        socket of its own with a kernel filter on that id (not through the monitor: under
+        load the monitor can lag by a second, and a spoofer that reads a stale E2E counter
+        sends, modulo 15, a counter ahead of the receiver's about 1 time in 5, which
+        Profile 11 accepts by design: the case is a *repeated* counter)."""
+        peek = self._peeks.get(frame_id)
+        if peek is None:
+            peek = can.Bus(interface="socketcan", channel=self.iface,
+                           can_filters=[{"can_id": frame_id, "can_mask": 0x7FF, "extended": False}])
+            self._peeks[frame_id] = peek
+        newest = None
+        while (m := peek.recv(timeout=0.0)) is not None:
+            newest = m
+        if newest is None:
+            newest = peek.recv(timeout=0.5)
+        return None if newest is None else (newest.timestamp, bytes(newest.data))
+
     def send_raw(self, frame_id: int, data: bytes):
         self.sender.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
 
     def last_frame(self, frame_id: int):
         if self.iface:
-            self._caught_up(time.time() - 0.002, timeout=1.0)  # the newest, not a lagging view
-            with self.lock:
-                ix = self.by_id.get(frame_id)
-                return (ix[1][-1][0], ix[1][-1][2]) if ix else None
+            return self._peek(frame_id)
         for t, fid, data in reversed(self.snapshot()):
             if fid == frame_id:
                 return t, data

@@ -86,15 +86,7 @@ fn check_scenario(s: &Scenario) {
     assert!(e.online_rating_kw() > 0.0);
     assert!((200.0..=300.0).contains(&e.voltage_v));
     assert!((1.0..=3.0).contains(&e.current_limit_pu));
-    let en = &s.enable;
-    let seq = [
-        en.epgs_s,
-        en.other_s,
-        en.fcs_lgs_s,
-        en.ecs_s,
-        en.cabin_s,
-        en.ips_s,
-    ];
+    let seq = s.enable.sequence();
     assert!(seq.iter().all(|t| t.is_finite() && *t >= 0.0));
     assert!(seq.windows(2).all(|w| w[0] <= w[1]));
     assert!(s.timing.end_s > s.test_start_s());

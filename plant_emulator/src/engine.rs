@@ -661,18 +661,12 @@ impl Plant {
             self.env = Env::from(&self.mp, Some(&self.env));
         }
         self.en = Enabled::at(&self.enable, t0);
-        let e = &self.enable;
-        self.next_enable_s = [
-            e.epgs_s,
-            e.other_s,
-            e.fcs_lgs_s,
-            e.ecs_s,
-            e.cabin_s,
-            e.ips_s,
-        ]
-        .into_iter()
-        .filter(|te| *te > t0 + 1e-9)
-        .fold(f64::INFINITY, f64::min);
+        self.next_enable_s = self
+            .enable
+            .sequence()
+            .into_iter()
+            .filter(|te| *te > t0 + 1e-9)
+            .fold(f64::INFINITY, f64::min);
         self.discrete(cmd, mid);
         match self.solver {
             Solver::Fixed => self.fixed_frame(mid, slow),

@@ -113,6 +113,21 @@ pub struct EnableTimes {
     pub ips_s: f64,
 }
 
+impl EnableTimes {
+    /// The enabling times in the paper's order (Table 2: EPGS, other systems, FCS and
+    /// LGS, ECS, cabin, IPS), s; a valid scenario has them non-decreasing.
+    pub fn sequence(&self) -> [f64; 6] {
+        [
+            self.epgs_s,
+            self.other_s,
+            self.fcs_lgs_s,
+            self.ecs_s,
+            self.cabin_s,
+            self.ips_s,
+        ]
+    }
+}
+
 impl Default for EnableTimes {
     fn default() -> Self {
         EnableTimes {
@@ -334,22 +349,14 @@ impl Scenario {
                 "a multiple of rated current in 1..3",
             );
         }
-        let en = &self.enable;
-        let seq = [
-            en.epgs_s,
-            en.other_s,
-            en.fcs_lgs_s,
-            en.ecs_s,
-            en.cabin_s,
-            en.ips_s,
-        ];
+        let seq = self.enable.sequence();
         if seq.iter().any(|t| !t.is_finite() || *t < 0.0) || seq.windows(2).any(|w| w[1] < w[0]) {
             return bad(
                 "enable",
                 "non-decreasing times >= 0 s in the order of Table 2 (epgs, other, fcs_lgs, ecs, cabin, ips)",
             );
         }
-        if self.timing.end_s.is_nan() || self.timing.end_s <= en.ips_s {
+        if self.timing.end_s.is_nan() || self.timing.end_s <= self.enable.ips_s {
             return bad(
                 "timing.end_s",
                 "an end time after the test start (enable.ips_s)",

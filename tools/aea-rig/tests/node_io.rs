@@ -33,15 +33,21 @@ fn measurements() -> Measurements {
     m
 }
 
-#[test]
-fn plant_frames_become_firmware_inputs() {
-    let m = measurements();
+/// Every frame the plant's nodes send at frame 0 for `m`.
+fn plant_frames_at_0(m: &Measurements) -> Vec<CanFrame> {
     let mut tx = PlantCanTx::new(PlantContext {
         engine_failed: true,
         test_start_s: 150.0,
     });
     let mut frames = Vec::new();
-    tx.frames_due(0, &m, &mut frames);
+    tx.frames_due(0, m, &mut frames);
+    frames
+}
+
+#[test]
+fn plant_frames_become_firmware_inputs() {
+    let m = measurements();
+    let frames = plant_frames_at_0(&m);
     let mut ids: Vec<u32> = frames.iter().map(|f| f.id().raw()).collect();
     ids.sort_unstable();
     let mut due = plant_ids_due(0);
@@ -130,13 +136,7 @@ fn ems_frames_become_plant_commands_and_spoofs_are_rejected() {
 
 #[test]
 fn extended_frames_of_the_same_number_are_not_ours() {
-    let m = measurements();
-    let mut tx = PlantCanTx::new(PlantContext {
-        engine_failed: true,
-        test_start_s: 150.0,
-    });
-    let mut frames = Vec::new();
-    tx.frames_due(0, &m, &mut frames);
+    let frames = plant_frames_at_0(&measurements());
     let mut rx = EmsCanRx::new();
     for f in &frames {
         let ext = CanFrame::new(CanId::Extended(f.id().raw()), f.data()).expect("frame");

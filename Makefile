@@ -14,6 +14,7 @@ all: test
 
 ## The main job: a whole HIL run of the paper scenario on the embedded userspace CAN bus.
 run:
+	scripts/install-deps.sh build
 	cargo run --release -p aea-cli --bin aea -- run $(SCENARIO)
 
 ## Every test, Rust and Python: what CI runs.

@@ -5,9 +5,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# usage: install-deps.sh [build]   (build: only the packages marked `build`)
+only=${1:-}
 missing=()
-while read -r pkg _; do
+while read -r pkg tag _; do
   case "${pkg:-#}" in \#*) continue ;; esac
+  if [ -n "$only" ] && [ "${tag:-}" != "$only" ]; then continue; fi
   if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
     missing+=("$pkg")
   fi

@@ -272,6 +272,8 @@ pub struct Plant {
     next_enable_s: f64,
     l1_only: bool,
     dist: Disturbances,
+    /// The disturbances changed since the last frame: no fast path for the next one.
+    dist_changed: bool,
     /// The generator's healthy current limit and on-line state (what `dist` scales).
     i_lim_healthy_a: f64,
     online_healthy: bool,
@@ -352,6 +354,7 @@ impl Plant {
                     .iter()
                     .all(|v| *v == Level::Level1),
             dist: Disturbances::default(),
+            dist_changed: false,
             i_lim_healthy_a: 0.0,
             online_healthy: false,
         };
@@ -495,12 +498,11 @@ impl Plant {
         };
         s.ecs = self.ecs.output(xe, env.t_rec_k, s.t_target_k);
         s.p_const[ch::ECS] = s.ecs.power_w;
-        if self.dist != Disturbances::default() {
-            for k in 0..N_CHANNELS {
-                let f = self.dist.load_scale[k].max(0.0);
-                s.g_unit[k] *= f;
-                s.p_const[k] *= f;
-            }
+        // x 1.0 for a healthy load: exact, the healthy trace is unchanged bit for bit.
+        for k in 0..N_CHANNELS {
+            let f = self.dist.load_scale[k].max(0.0);
+            s.g_unit[k] *= f;
+            s.p_const[k] *= f;
         }
         let (g, p) = self.bus_totals(&s);
         s.bus = self.epgs.output(&x[lay.epgs..], g, p);
@@ -593,12 +595,7 @@ impl Plant {
         let mut pw = [0.0; N_CHANNELS];
         for k in [ch::EQUIP_FURN, ch::INT_LIGHTS, ch::IFE, ch::AVIONICS] {
             let u = self.sspc[k].frac;
-            pw[k] = u * u * s.g_unit[k] * v * v
-                + if u > 0.0 {
-                    Epgs::cp_power_w(v, s.p_const[k], self.v_ref)
-                } else {
-                    0.0
-                };
+            pw[k] = Epgs::channel_power_w(u, s.g_unit[k], s.p_const[k], v, self.v_ref);
         }
         self.cabin_inputs(&pw, s.ecs.flow_kg_s, s.ecs.t_out_k)
     }
@@ -645,8 +642,13 @@ impl Plant {
         let slow = f.is_multiple_of(SLOW_FRAMES);
         let sample_env = !self.l1_only || mid;
         // Fast path (no model due this frame at Level 1): nothing changes but time, unless the
-        // commands or the enabled set do.
-        if !sample_env && !slow && t0 < self.next_enable_s - 1e-9 && *cmd == self.last_cmd {
+        // commands, the disturbances or the enabled set do.
+        if !sample_env
+            && !slow
+            && !self.dist_changed
+            && t0 < self.next_enable_s - 1e-9
+            && *cmd == self.last_cmd
+        {
             self.frames_since_protect += 1;
             self.account_energy();
             self.frame += 1;
@@ -656,6 +658,7 @@ impl Plant {
             return;
         }
         self.last_cmd = *cmd;
+        self.dist_changed = false;
         if sample_env {
             self.mp = self.mission.sample(t0, &mut self.cursor);
             self.env = Env::from(&self.mp, Some(&self.env));
@@ -939,15 +942,8 @@ impl Plant {
             // Constant-power loads turn resistive below half voltage (Epgs::load_current):
             // a collapsed bus (generator off line) draws no phantom current.
             let v = xs[1].max(1.0);
-            let inv_v = 1.0 / v;
-            let vh = 0.5 * self.v_ref;
             for k in 0..N_CHANNELS {
-                let ik = a[k] * v
-                    + if v >= vh {
-                        b[k] * inv_v
-                    } else {
-                        b[k] * v / (vh * vh)
-                    };
+                let ik = a[k] * v + Epgs::cp_current_a(v, b[k], self.v_ref);
                 if ik > thr[k] || self.sspc[k].over_s > 0.0 {
                     changed |= self.sspc[k].protect(ik, h);
                     (g, p) = coeffs(&self.sspc, &mut a, &mut b);
@@ -978,8 +974,8 @@ impl Plant {
             if u == 0.0 {
                 continue;
             }
-            let pk = u * u * self.sig.g_unit[k] * v * v
-                + Epgs::cp_power_w(v, self.sig.p_const[k], self.v_ref);
+            let pk =
+                Epgs::channel_power_w(u, self.sig.g_unit[k], self.sig.p_const[k], v, self.v_ref);
             tripped |= self.sspc[k].protect(pk / v, dt_s);
         }
         if tripped {
@@ -1043,12 +1039,7 @@ impl Plant {
         for k in 0..N_CHANNELS {
             let sp = &self.sspc[k];
             let u = sp.frac;
-            let pw = u * u * s.g_unit[k] * v * v
-                + if u > 0.0 {
-                    Epgs::cp_power_w(v, s.p_const[k], self.v_ref)
-                } else {
-                    0.0
-                };
+            let pw = Epgs::channel_power_w(u, s.g_unit[k], s.p_const[k], v, self.v_ref);
             total += pw;
             let c = &mut m.channels[k];
             c.power_kw = pw * 1e-3;
@@ -1117,8 +1108,7 @@ impl Plant {
         if was_online && !self.epgs.online && self.levels.epgs == Level::Level2 {
             self.x[self.lay.epgs + 2] = 0.0;
         }
-        // Something changed: the fast path must not skip this frame's models.
-        self.last_cmd.ecs_mode = u8::MAX;
+        self.dist_changed = true;
     }
 
     /// Incremented whenever the measurements (other than time and frame) are refreshed.

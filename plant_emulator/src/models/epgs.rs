@@ -98,9 +98,7 @@ impl Epgs {
     /// Load current of a ZIP load at voltage `v`.
     #[inline]
     pub fn load_current(v: f64, g_s: f64, p_w: f64, v_ref: f64) -> f64 {
-        // Converter-fed loads hold their power down to half voltage, then behave resistively.
-        let vf = v.max(0.5 * v_ref);
-        g_s * v + p_w * v / (vf * vf)
+        g_s * v + Self::cp_current_a(v, p_w, v_ref)
     }
 
     /// Power of the constant-power part `p_w` of a load at voltage `v`, W: `p_w` down
@@ -116,14 +114,25 @@ impl Epgs {
     }
 
     /// Current of the constant-power part `p_w` of a load at voltage `v` (> 0), A.
+    /// Converter-fed loads hold their power down to half voltage, then behave
+    /// resistively.
     #[inline]
     pub fn cp_current_a(v: f64, p_w: f64, v_ref: f64) -> f64 {
-        let vh = 0.5 * v_ref;
-        if v >= vh {
-            p_w / v
-        } else {
-            p_w * v / (vh * vh)
-        }
+        let vf = v.max(0.5 * v_ref);
+        p_w * v / (vf * vf)
+    }
+
+    /// Power of one SSPC channel's ZIP load at supply fraction `u` and bus voltage `v`,
+    /// W: the resistive part `g` at the faded voltage `u v`, the constant-power part
+    /// `p_w` while the channel is on ([`Self::cp_power_w`]).
+    #[inline]
+    pub fn channel_power_w(u: f64, g: f64, p_w: f64, v: f64, v_ref: f64) -> f64 {
+        u * u * g * v * v
+            + if u > 0.0 {
+                Self::cp_power_w(v, p_w, v_ref)
+            } else {
+                0.0
+            }
     }
 
     #[inline]

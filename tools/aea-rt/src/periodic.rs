@@ -247,18 +247,16 @@ impl Periodic {
         let cpu = end_cpu_ns
             .saturating_sub(f.start_cpu_ns)
             .min(compute.max(1));
+        let own = cpu.saturating_sub(stalled_ns);
         self.stats.compute.record_ns(compute);
         self.stats.compute_cpu.record_ns(cpu);
-        self.stats
-            .compute_own
-            .record_ns(cpu.saturating_sub(stalled_ns));
+        self.stats.compute_own.record_ns(own);
         self.stats.frames += 1;
         if end_ns <= f.deadline_ns + self.cfg.period_ns {
             self.backlog = None;
             return None;
         }
         let budget = self.cfg.compute_budget_ns;
-        let own = cpu.saturating_sub(stalled_ns);
         let cause = if own > budget {
             OverrunCause::Compute
         } else if cpu > budget {

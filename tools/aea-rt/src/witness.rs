@@ -79,6 +79,8 @@ pub enum WitnessSpawnError {
     LoopNotPinnedFifo,
     /// The loop's priority is already the highest (99).
     NoPriorityAbove,
+    /// The OS refused the witness thread its pinning or its `SCHED_FIFO` priority.
+    SetupRefused,
     /// The thread could not be created.
     Thread(std::io::Error),
 }
@@ -90,6 +92,9 @@ impl std::fmt::Display for WitnessSpawnError {
                 f.write_str("the loop is not pinned under SCHED_FIFO: no stall witness")
             }
             Self::NoPriorityAbove => f.write_str("loop priority 99: no priority above it"),
+            Self::SetupRefused => {
+                f.write_str("the OS refused the stall witness its CPU or its SCHED_FIFO priority")
+            }
             Self::Thread(e) => write!(f, "stall witness thread: {e}"),
         }
     }
@@ -147,7 +152,7 @@ impl StallWitness {
         if ok {
             Ok(w)
         } else {
-            Err(WitnessSpawnError::LoopNotPinnedFifo)
+            Err(WitnessSpawnError::SetupRefused)
         }
     }
 

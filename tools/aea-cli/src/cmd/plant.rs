@@ -163,18 +163,18 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         let k = plant.frame();
         let m = *plant.measurements();
         let rt_frame = rt_loop.as_mut().map(|p| p.wait());
-        let mut lap = phases.as_ref().map(|_| aea_rt::os::monotonic_ns());
+        Phases::start(&mut phases);
         if let Some(t) = tracker.as_mut() {
             t.published(k, aea_rt::os::monotonic_ns());
         }
         analog
             .publish(&analog_sample(k, &m))
             .map_err(|e| CliError::Failed(anyhow::anyhow!("analog: {e}")))?;
-        Phases::lap(&mut phases, &mut lap, Phase::Analog);
+        Phases::lap(&mut phases, Phase::Analog);
         if k.is_multiple_of(aea_rig::SYNC_FRAMES) {
             out.clear();
             node.publish(k, &m, &mut out);
-            Phases::lap(&mut phases, &mut lap, Phase::Encode);
+            Phases::lap(&mut phases, Phase::Encode);
             frames_sent += out.len() as u64;
             if let Some(l) = leader.as_mut() {
                 l.begin_step(k * 1_000_000, peer_timeout)
@@ -190,7 +190,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             } else {
                 send_all(bus.as_mut(), &out)?;
             }
-            Phases::lap(&mut phases, &mut lap, Phase::CanTx);
+            Phases::lap(&mut phases, Phase::CanTx);
         }
         if !lockstep {
             let now_ns = aea_rt::os::monotonic_ns();
@@ -200,7 +200,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                     t.on_frame(f, now_ns);
                 }
             })?;
-            Phases::lap(&mut phases, &mut lap, Phase::CanRx);
+            Phases::lap(&mut phases, Phase::CanRx);
         }
         let cmd: Commands = node.commands(k);
         stats.add(&m, &cmd);
@@ -214,10 +214,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                 .map_err(|e| CliError::Failed(anyhow::anyhow!("telemetry: {e}")))?;
             records += 1;
         }
-        Phases::lap(&mut phases, &mut lap, Phase::Telemetry);
+        Phases::lap(&mut phases, Phase::Telemetry);
         plant.set_disturbances(&node.disturbances(k));
         plant.step_frame(&cmd);
-        Phases::lap(&mut phases, &mut lap, Phase::Models);
+        Phases::lap(&mut phases, Phase::Models);
         if let (Some(p), Some(f)) = (rt_loop.as_mut(), rt_frame.as_ref()) {
             p.end(f);
         }
@@ -300,16 +300,26 @@ const PHASES: [(&str, Phase); 6] = [
 #[derive(Default)]
 struct Phases {
     h: [aea_rt::LatencyHist; 6],
+    /// Start of the phase under way, `CLOCK_MONOTONIC` ns.
+    t0: u64,
 }
 
 impl Phases {
-    /// Records the time since `*lap` under `phase` and restarts the lap.
+    /// Starts a frame's first phase (nothing without a breakdown: lock-step).
     #[inline]
-    fn lap(this: &mut Option<Self>, lap: &mut Option<u64>, phase: Phase) {
-        if let (Some(p), Some(t0)) = (this.as_mut(), lap.as_mut()) {
+    fn start(this: &mut Option<Self>) {
+        if let Some(p) = this.as_mut() {
+            p.t0 = aea_rt::os::monotonic_ns();
+        }
+    }
+
+    /// Records the time since the last lap under `phase` and starts the next one.
+    #[inline]
+    fn lap(this: &mut Option<Self>, phase: Phase) {
+        if let Some(p) = this.as_mut() {
             let now = aea_rt::os::monotonic_ns();
-            p.h[phase as usize].record_ns(now.saturating_sub(*t0));
-            *t0 = now;
+            p.h[phase as usize].record_ns(now.saturating_sub(p.t0));
+            p.t0 = now;
         }
     }
 

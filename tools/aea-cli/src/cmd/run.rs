@@ -906,11 +906,15 @@ fn print_summary(out: &Path, s: &Value) {
     let env = &s["bus_envelope"];
     if env.is_object() {
         println!(
-            "  bus envelope        {} excursions out of 250-280 V (MIL-STD-704F normal), {} ms in all, longest {} ms, {} ms out of 240-290 V; bus {:.1}..{:.1} V",
+            "  bus envelope        {} excursions out of {:.0}-{:.0} V (MIL-STD-704F normal), {} ms in all, longest {} ms, {} ms out of {:.0}-{:.0} V; bus {:.1}..{:.1} V",
             env["excursions"],
+            env["normal_v"][0].as_f64().unwrap_or(f64::NAN),
+            env["normal_v"][1].as_f64().unwrap_or(f64::NAN),
             env["outside_normal_ms"],
             env["longest_ms"],
             env["outside_abnormal_ms"],
+            env["abnormal_v"][0].as_f64().unwrap_or(f64::NAN),
+            env["abnormal_v"][1].as_f64().unwrap_or(f64::NAN),
             s["gen_voltage_min_v"].as_f64().unwrap_or(f64::NAN),
             s["gen_voltage_max_v"].as_f64().unwrap_or(f64::NAN)
         );

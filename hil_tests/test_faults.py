@@ -97,7 +97,8 @@ class Case:
     check: Callable | None = None  # (rig, t_inject, t_end, t_to) -> [errors]
     detect_limit_s: float = DETECT_LIMIT_S
     # Essential channels the fault itself cuts (the physics, not the EMS): their SSPC
-    # state is not held against the case; the EMS must still never command them down.
+    # state is not held against the case; the EMS must still never command them down
+    # (critical_errors checks EMS_Status.CriticalViolations for every case).
     critical_exempt: tuple = ()
 
 
@@ -361,10 +362,6 @@ def load_below(msg, kw):
     return rec
 
 
-def ems_never_commands_critical_down(rig, a, end, b):
-    bad = rig.first("EMS_Status", lambda d: d["CriticalViolations"] != 0, a, b)
-    return [f"EMS_Status.CriticalViolations at {rig.rel(bad):.3f} s"] if bad else []
-
 
 CASES_A = [
     # bus faults: dropped frames
@@ -458,7 +455,7 @@ CASES_A = [
     Case("sspc_stuck_open_fcs", "SSPC_STUCK_OPEN ch 8 FCS (essential, in the engine: its load is cut) 0.5 s",
          fiu(SSPC_STUCK_OPEN, 0, 8, 0, 0.5, applier=APPLIER_PLANT), signal_is("SSPC_EssState", "FcsState", 5),
          "SSPC_EssState FAIL_OPEN", signal_not("SSPC_EssState", "FcsState", 5),
-         check=ems_never_commands_critical_down, critical_exempt=("Fcs",)),
+         critical_exempt=("Fcs",)),
     Case("ecs_cannot_reduce", "ECS_CANNOT_REDUCE 2 s", fiu(ECS_CANNOT_REDUCE, 0, 0, 0, 2.0, applier=APPLIER_PLANT),
          signal_is("ECS_Status", "EcsStallMarginLow", 1), "ECS_Status.EcsStallMarginLow",
          signal_is("ECS_Status", "EcsStallMarginLow", 0), check=ecs_floor_respected),
@@ -467,7 +464,7 @@ CASES_A = [
          fiu(GEN_FAIL, 0, 0, 0, 0.5, applier=APPLIER_PLANT), all_of(signal_is("EPGS_Status", "GenTripped", 1), envelope_bad),
          "EPGS_Status.GenTripped + HVDC_BusStatus.BusEnvelope",
          all_of(signal_is("EPGS_Status", "GenTripped", 0), envelope_ok), recovery_s=2.0,
-         check=ems_never_commands_critical_down, critical_exempt=tuple(ESS)),
+         critical_exempt=tuple(ESS)),
     Case("gen_derate_50pct", "GEN_DERATE 50 % 1 s (a 120 kW current limit: above what the EMS lets the loads draw)",
          fiu(GEN_DERATE, 0, 0, 500, 1.0, applier=APPLIER_PLANT), signal_is("EPGS_Status", "GenDerated", 1),
          "EPGS_Status.GenDerated", signal_is("EPGS_Status", "GenDerated", 0)),

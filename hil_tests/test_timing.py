@@ -223,26 +223,26 @@ def test_no_overrun_is_caused_by_compute(rt_summary):
     t = rt_summary["timing"]
     for k in ("plant", "ems"):
         assert t[k]["stall_witness"] is not None, f"{k}: no stall witness (not pinned under FIFO?)"
-    budget_us = 1000.0
     log = [dict(r, who=k) for k in ("plant", "ems") for r in t[k]["overrun_log"] if r["cause"] == "compute"]
-    blind_us = max(t[k]["stall_witness"]["period_us"] for k in ("plant", "ems"))
     print(f"\ncompute-caused overruns (conservative): {t['overruns_compute']} {log}")
-    certain = [r for r in log if r["cpu_us"] - r["stalled_us"] > budget_us + blind_us]
+    # Each loop's own budget and its witness's period, as the loop reported them.
+    certain = [r for r in log if r["cpu_us"] - r["stalled_us"]
+               > t[r["who"]]["compute_budget_us"] + t[r["who"]]["stall_witness"]["period_us"]]
     assert certain == [], certain
     # The log keeps the first 32 of them: a count beyond it cannot be judged frame by frame.
     assert t["overruns_compute"] <= len(log) < 32, (t["overruns_compute"], log)
 
 
 # Known weak spot, measured (docs/realtime.md, "What is left"): the EMS meets this bound
-# (own compute p99.99 about 195 us), the plant does not (about 420 us): the plant's models
-# cost under 0.1 ms; the rest of its tail frames is the transports' system calls (the
-# socketcand write to the hub, whose loopback delivery the kernel charges to the sender,
-# the bus drain, the iceoryx2 publications). Reported as XFAIL, not hidden: the bound
-# stays the issue's.
+# (own compute p99.99 about 0.19 ms), the plant only on a quiet machine (0.18 ms; 0.24-0.42
+# ms under concurrent load). Its models' phase alone, 3.7 us of arithmetic at p50, shows a
+# 0.13-0.28 ms p99.99 in the same runs (timing.plant.phases_us): the machine holding the
+# vCPU below the witness's resolution, on every phase alike. Reported as XFAIL (or XPASS),
+# not hidden: the bound stays the issue's.
 @pytest.mark.xfail(
     strict=False,
-    reason="the plant's frame compute p99.99 is ~0.4 ms (transport system calls) on this "
-    "2-core guest; see docs/realtime.md",
+    reason="the plant's frame compute p99.99 reaches 0.24-0.42 ms on this 2-core guest under "
+    "load, from holds below the stall witness's resolution; see docs/realtime.md",
 )
 def test_frame_compute_p9999_below_20_percent_of_the_frame(rt_summary):
     # Compute = the CPU time our loops used in the frame less witnessed machine stalls

@@ -47,6 +47,10 @@ ARTIFACTS = pathlib.Path(__file__).resolve().parent / "artifacts"
 DETECT_LIMIT_S = 0.5  # the EMS_Status period is 100 ms, the SSPC watchdog 100 ms
 ENVELOPE_RECOVERY_S = 1.0  # bus back in the 250-280 V normal band after the fault ends
 FAULT_S = 1.0  # default fault duration
+# A spoofing case tests the receiver's E2E with at least this many frames (the Profile 11
+# counter wraps at 15: ten frames cover two thirds of it) when the test equipment cannot
+# keep its rate; the hub's and a native host's spoofer send all 100.
+SPOOF_MIN_FRAMES = 10
 
 
 @dataclass
@@ -209,6 +213,24 @@ def load_below(msg, kw):
 
 # --- injections ------------------------------------------------------------------------
 
+def once_drawing(msg: str, inject: Callable, timeout_s: float = 30.0):
+    """`inject` once the load of `msg` (a LoadMeas_* message) draws power: a test engineer
+    waits for the test condition (the parting strips heat only in icing, which the paper
+    mission meets from t = 179 s; a fast campaign can reach the case before it)."""
+    m = k.message(msg)
+
+    def wait_then_inject(rig):
+        deadline = rig.now() + timeout_s * rig.time_scale
+        while rig.now() < deadline:
+            last = rig.last_frame(m.frame_id)
+            if last is not None and m.decode(last[1])["Power"] > 0:
+                return inject(rig)
+            time.sleep(0.05)
+        raise AssertionError(f"{msg}.Power still 0 after {timeout_s} s: the test condition never came")
+
+    return wait_then_inject
+
+
 def fiu(kind, msg: str | int = 0, target=0, param=0, duration_s=FAULT_S, applier=Applier.BUS,
         status=AckStatus.ACCEPTED, ack_timeout=1.0):
     """A TEST_FaultCmd on the frames of `msg` (a message name of aea.dbc, or a raw id for
@@ -226,22 +248,35 @@ def fiu(kind, msg: str | int = 0, target=0, param=0, duration_s=FAULT_S, applier
     return inject
 
 
-def _spoof(rig, msg_name: str, values: dict, forge: Callable, period_s: float = 0.01):
+def _spoof(rig, msg_name: str, values: dict, forge: Callable, period_s: float = 0.01,
+           fresh_s: float | None = None):
     """Sends `msg_name` with `values` for FAULT_S, `forge(data, counter_of_last_good)` making
-    each frame; the count of frames sent goes to rig.notes."""
+    each frame; the count of frames sent goes to rig.notes. `fresh_s`: a frame is sent only
+    while the last good frame the rig has seen is at most that old (a forged counter must
+    be the receiver's: the monitor can lag by many frames under load, and a counter 12-14
+    frames stale is, modulo 15, 1-3 ahead, which Profile 11 accepts by design)."""
     t = rig.now()
     msg = k.message(msg_name)
     fid, data_id = msg.frame_id, k.e2e_data_id(msg_name)
-    n = 0
+    payload = bytes(msg.encode({"E2E_Crc": 0, "E2E_Counter": 0, "E2E_DataIdNibble": 0, **values},
+                               strict=False))
+    n = slot = stale = 0
+    # Paced on absolute deadlines (as test equipment sends), so a slow iteration (Python
+    # under QEMU's emulation) does not stretch every later period.
     while rig.now() < t + FAULT_S:
         good = rig.last_frame(fid)
-        counter = counter_of(good[1]) if good else 0
-        data = bytearray(msg.encode({"E2E_Crc": 0, "E2E_Counter": 0, "E2E_DataIdNibble": 0, **values},
-                                    strict=False))
-        rig.send_raw(fid, forge(data_id, data, counter))
-        n += 1
-        time.sleep(period_s)
-    rig.notes.append(f"{n} spoofed {msg_name} frames sent")
+        slot += 1
+        if fresh_s is not None and (good is None or rig.now() - good[0] > fresh_s):
+            stale += 1
+        else:
+            counter = counter_of(good[1]) if good else 0
+            rig.send_raw(fid, forge(data_id, bytearray(payload), counter))
+            n += 1
+        time.sleep(max(0.0, t + slot * period_s - rig.now()))
+    rig.spoofed[msg_name] = n
+    nominal = int(round(FAULT_S / period_s))
+    rig.notes.append(f"{n} spoofed {msg_name} frames sent (of {nominal} at {1 / period_s:.0f} Hz"
+                     + (f"; {stale} slots skipped on a stale counter)" if stale else ")"))
     return t, rig.now()
 
 
@@ -262,7 +297,7 @@ def spoof_ips_bad_crc(rig):
 
 def spoof_ips_old_counter(rig):
     """EMS_SspcCmdIps (all IPS off) with a correct CRC over a counter already used."""
-    return _spoof(rig, "EMS_SspcCmdIps", {f"{c}Supply": 0 for c in IPS}, _old_counter)
+    return _spoof(rig, "EMS_SspcCmdIps", {f"{c}Supply": 0 for c in IPS}, _old_counter, fresh_s=0.05)
 
 
 def spoof_ecs_bad_crc(rig):
@@ -365,6 +400,11 @@ def stays_below(msg, sig, limit):
         return [f"{msg}.{sig} >= {limit} at {rig.rel(bad):.3f} s while the fault lasted"] if bad else []
 
     return chk
+
+
+def plant_speaks(rig, a, b):
+    """The (restarted) plant's first ADC_FlightState in [a, b]."""
+    return rig.first("ADC_FlightState", lambda d: True, a, b)
 
 
 def mission_restarts_at_trim(rig, a, end, b):
@@ -521,9 +561,17 @@ def refused_by_plant(cmd_msg: str, at_least: int = 1):
         if n != len(refused):
             errs.append(f"the plant refused {n} {cmd_msg} frames, a Profile 11 receiver on the bus {len(refused)} {by}")
         # The spoofer sends at a wall-clock rate: under emulation (rig.time_scale > 1) its
-        # window holds proportionally fewer frames; one refused frame still shows that the
-        # fault reached the receiver, and the exact count above holds either way.
+        # window holds proportionally fewer frames. Where the test equipment itself could not
+        # keep its rate (Python under QEMU's emulation sends 25-40 of 100 frames a second),
+        # every frame it did send must be refused, and it must have sent at least
+        # SPOOF_MIN_FRAMES: the exact count above holds either way.
         need = 0 if at_least == 0 else max(1, int(at_least / rig.time_scale))
+        sent = getattr(rig, "spoofed", {}).get(cmd_msg)
+        if sent is not None and sent < need:
+            if sent < SPOOF_MIN_FRAMES:
+                errs.append(f"the spoofer sent only {sent} {cmd_msg} frames (< {SPOOF_MIN_FRAMES}): "
+                            "too few to test the receiver")
+            need = sent
         if len(refused) < need:
             errs.append(f"only {len(refused)} {cmd_msg} frames to refuse (< {need}): the fault missed the receiver")
         return errs
@@ -713,7 +761,9 @@ CASES_A = [
     # The parting strips (anti-icing, always heated in icing) rather than a de-icing zone,
     # which the IPS cycles off for most of each period: noise on 0 kW shows nothing.
     Case("sensor_noise_ips_parting", "SENSOR_NOISE LoadMeas_IpsParting +-50 % 1 s",
-         fiu(FaultKind.SENSOR_NOISE, 0, Channel.IpsParting, 500, applier=Applier.PLANT), None, "tolerated", None,
+         once_drawing("LoadMeas_IpsParting",
+                      fiu(FaultKind.SENSOR_NOISE, 0, Channel.IpsParting, 500, applier=Applier.PLANT)),
+         None, "tolerated", None,
          check=checks(sensor_moved("LoadMeas_IpsParting", "Power", 0.25), ems_never_degraded)),
     Case("sensor_drift_fcs_down", "SENSOR_DRIFT LoadMeas_Fcs -50 %/s 1 s",
          fiu(FaultKind.SENSOR_DRIFT, 0, Channel.Fcs, 0x8000 | 500, applier=Applier.PLANT), None, "tolerated", None,
@@ -846,7 +896,9 @@ CASES_B = [
     Case("plant_restart", "plant killed (SIGKILL), restarted after 0.5 s (trim, t = 150 s again)",
          plant_restart, any_of(ems_bit("DegradedGen", "DegradedSspc", "DegradedEcs"), ems_silent),
          "EMS silent (its board clock is the plant's analog channel) or EMS_Status.Degraded*",
-         ems_clean, recovery_s=5.0, check=mission_restarts_at_trim),
+         # recovered: the restarted plant speaks again and the EMS is clean (the EMS can report
+         # clean before the plant's first ADC_FlightState reaches the monitor)
+         all_of(ems_clean, plant_speaks), recovery_s=5.0, check=mission_restarts_at_trim),
 ]
 
 
@@ -878,7 +930,7 @@ def _guarded(what: str, f, *args):
 
 def run_case(rig: Rig, case: Case) -> Result:
     res = Result(case.name, case.what, detect_by=case.detect_by)
-    rig.notes, rig.case_info = res.notes, {}
+    rig.notes, rig.case_info, rig.spoofed = res.notes, {}, {}
     try:
         t_inj, t_end = case.inject(rig)
     except Exception as e:  # an injection that could not be applied fails the case

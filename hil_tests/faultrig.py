@@ -517,9 +517,13 @@ class Rig:
     def last_frame(self, frame_id: int):
         if self.iface:
             return self._peek(frame_id)
-        for t, fid, data in reversed(self.snapshot()):
-            if fid == frame_id:
-                return t, data
+        # Scanned from the newest frame under the lock, without copying the record (a copy
+        # of every frame per call starves the monitor thread of a spoofer's 100 Hz loop).
+        with self.lock:
+            for i in range(len(self.frames) - 1, -1, -1):
+                t, fid, data = self.frames[i]
+                if fid == frame_id:
+                    return t, data
         return None
 
 

@@ -84,3 +84,29 @@ def test_a_counter_missing_from_the_dbc_fails_loudly(tmp_path, monkeypatch):
     # Inside a case's checks it becomes that case's error, never a pass.
     errs = _run(campaign.checks(campaign.refused_by_plant("EMS_SspcCmdIps")), rig)
     assert errs == ["check: ContractError: aea.dbc: SSPC_IpsState has no signal NoSuchCounter"]
+
+
+def test_a_slow_spoofer_must_have_every_frame_refused(tmp_path):
+    """Test equipment that sent 30 of its 100 frames (Python under emulation): a check asking
+    for 50 refusals asks for all 30 it sent, and passes only because all were refused."""
+    rig = _bus(tmp_path, spoof=True, obey=False, count=True)
+    rig.spoofed = {"EMS_SspcCmdIps": 30}
+    assert _run(campaign.refused_by_plant("EMS_SspcCmdIps", at_least=50), rig) == []
+    rig.spoofed = {"EMS_SspcCmdIps": 31}  # one frame sent that the receiver never saw
+    errs = _run(campaign.refused_by_plant("EMS_SspcCmdIps", at_least=50), rig)
+    assert errs == ["only 30 EMS_SspcCmdIps frames to refuse (< 31): the fault missed the receiver"], errs
+
+
+def test_a_spoofer_too_slow_to_test_fails(tmp_path):
+    rig = _bus(tmp_path, spoof=True, obey=False, count=True)
+    rig.spoofed = {"EMS_SspcCmdIps": campaign.SPOOF_MIN_FRAMES - 1}
+    errs = _run(campaign.refused_by_plant("EMS_SspcCmdIps", at_least=50), rig)
+    assert errs and "too few to test the receiver" in errs[0], errs
+
+
+def test_a_spoofer_at_its_rate_is_held_to_the_minimum(tmp_path):
+    """The spoofer sent all 100 but only 30 reached the receiver: 50 are asked for, not 30."""
+    rig = _bus(tmp_path, spoof=True, obey=False, count=True)
+    rig.spoofed = {"EMS_SspcCmdIps": 100}
+    errs = _run(campaign.refused_by_plant("EMS_SspcCmdIps", at_least=50), rig)
+    assert errs == ["only 30 EMS_SspcCmdIps frames to refuse (< 50): the fault missed the receiver"], errs

@@ -579,17 +579,30 @@ fn fading_the_ips_in_icing_grows_ice() {
 /// The optional mission columns reach the physics: `rpm` sets the generator speed
 /// (6.1 x NP, 4 pole pairs), without it the schedule by phase; `lwc_g_m3` overrides the
 /// `icing` severity's Appendix C value (a dry cloud grows no ice in "severe icing").
+/// The measurements after trim and `run_s` of frames with default commands, on `base`
+/// with every mission point changed by `edit`.
+fn measured_after(
+    base: &Scenario,
+    run_s: f64,
+    edit: impl Fn(&mut plant_emulator::mission::MissionPoint),
+) -> Measurements {
+    use plant_emulator::mission::Mission;
+    let mut scen = base.clone();
+    let mut pts = scen.mission.points().to_vec();
+    pts.iter_mut().for_each(edit);
+    scen.mission = Mission::from_points(pts);
+    let mut p = Plant::new(&scen);
+    p.trim().unwrap();
+    let t_end = p.t_s() + run_s;
+    frames(&mut p, &Commands::default(), t_end);
+    *p.measurements()
+}
+
 #[test]
 fn mission_rpm_and_lwc_reach_the_plant() {
-    use plant_emulator::mission::Mission;
-    let cmd = Commands::default();
     let base = paper();
     // cruise phase without rpm: NP 82 % -> 0.82 x 1200 x 6.1 = 6002.4 rpm, 400.2 Hz
-    let mut p = Plant::new(&base);
-    p.trim().unwrap();
-    let t_end = p.t_s() + 0.1;
-    frames(&mut p, &cmd, t_end);
-    let m = p.measurements();
+    let m = measured_after(&base, 0.1, |_| {});
     assert!(
         (m.gen_speed_rpm - 6002.4).abs() < 1e-6,
         "{}",
@@ -597,19 +610,11 @@ fn mission_rpm_and_lwc_reach_the_plant() {
     );
     assert!((m.gen_frequency_hz - 400.16).abs() < 1e-6);
     // NP 1200 rpm from the mission: 7320 rpm, 488 Hz
-    let mut scen = base.clone();
-    let mut pts = scen.mission.points().to_vec();
-    for q in pts.iter_mut() {
+    let m = measured_after(&base, 30.0, |q| {
         q.rpm = Some(1200.0);
         q.icing = 3;
         q.lwc_g_m3 = Some(0.0);
-    }
-    scen.mission = Mission::from_points(pts);
-    let mut p = Plant::new(&scen);
-    p.trim().unwrap();
-    let t_end = p.t_s() + 30.0;
-    frames(&mut p, &cmd, t_end);
-    let m = p.measurements();
+    });
     assert!(
         (m.gen_speed_rpm - 7320.0).abs() < 1e-6,
         "{}",
@@ -621,17 +626,7 @@ fn mission_rpm_and_lwc_reach_the_plant() {
     assert_eq!(m.ips.lwc_g_m3, 0.0);
     assert_eq!(m.ips.ice_mm, [0.0; 4]);
     // the same with the Appendix C water of severe icing: ice on the zones between slots
-    let mut scen = base.clone();
-    let mut pts = scen.mission.points().to_vec();
-    for q in pts.iter_mut() {
-        q.icing = 3;
-    }
-    scen.mission = Mission::from_points(pts);
-    let mut p = Plant::new(&scen);
-    p.trim().unwrap();
-    let t_end = p.t_s() + 30.0;
-    frames(&mut p, &cmd, t_end);
-    let m = p.measurements();
+    let m = measured_after(&base, 30.0, |q| q.icing = 3);
     assert_eq!(m.ips.lwc_g_m3, 1.7);
     assert!(m.ips.ice_mm.iter().any(|d| *d > 0.0), "{:?}", m.ips.ice_mm);
 }

@@ -124,16 +124,16 @@ pub fn print(t: &TimingSummary) {
     let o = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.2}"));
     println!(
         "  compute overruns    {} (frames over the {} us budget: {} raw, {} corrected) of {} frames",
-        t.overruns_compute,
+        t.counts.overruns_compute,
         t.compute_budget_us
             .map_or("per-loop".to_string(), |b| b.to_string()),
-        t.frames_over_budget_raw,
-        t.frames_over_budget_corrected,
+        t.counts.frames_over_budget_raw,
+        t.counts.frames_over_budget_corrected,
         t.frames
     );
     println!(
         "  deadline overruns   {} by the OS (late wake-up, preemption, or a machine stall the witness saw: {}), {} in a compute overrun's backlog",
-        t.overruns_late_wakeup, t.overruns_stalled, t.overruns_compute_backlog
+        t.counts.overruns_late_wakeup, t.counts.overruns_stalled, t.counts.overruns_compute_backlog
     );
     println!("  wake-up lateness us {}", d(&t.wakeup_lateness_us));
     println!("  cyclictest us       {}", od(&t.cyclictest_us));

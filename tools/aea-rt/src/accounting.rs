@@ -263,26 +263,11 @@ pub struct OverrunRecord {
 /// Overruns kept in each log, first come (a fixed array: no allocation).
 pub const OVERRUN_LOG: usize = 32;
 
-/// Every frame's figures of one loop.
-#[derive(Debug, Clone, Default)]
-pub struct FrameStats {
-    /// The first [`OVERRUN_LOG`] deadline overruns caused by the OS, and the slots used.
-    pub overrun_log: ([OverrunRecord; OVERRUN_LOG], usize),
-    /// The first [`OVERRUN_LOG`] compute overruns, and the slots used.
-    pub overrun_log_compute: ([OverrunRecord; OVERRUN_LOG], usize),
-    /// Frames run.
-    pub frames: u64,
-    /// Wake-up lateness of frames that slept (wake-up time minus deadline), ns.
-    pub wakeup_lateness: LatencyHist,
-    /// Compute time of every frame, wall clock (start of its work to its end), ns:
-    /// includes any time the OS or the hypervisor took the CPU away mid-frame.
-    pub compute_wall: LatencyHist,
-    /// Raw CPU time of every frame (`CLOCK_THREAD_CPUTIME_ID`), ns. On a guest without
-    /// steal-time accounting this includes the hypervisor's holds of the vCPU.
-    pub compute_cpu: LatencyHist,
-    /// CPU time less what the stall witness saw the CPU held during the frame, ns (the
-    /// same as [`Self::compute_cpu`] without a witness): what compute is judged by.
-    pub compute_corrected: LatencyHist,
+/// A loop's frames counted by what happened to them: the one set of counters of a loop's
+/// record ([`FrameStats`]), its report ([`crate::report::LoopFigures`]) and the run's
+/// merged timing ([`crate::report::TimingSummary`]), which sums them ([`Self::add`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct OverrunCounts {
     /// Frames whose raw CPU time exceeded the compute budget.
     pub frames_over_budget_raw: u64,
     /// Frames whose corrected CPU time exceeded the compute budget.
@@ -312,6 +297,47 @@ pub struct FrameStats {
     pub frames_skipped: u64,
     /// Frames whose wake-up lateness alone exceeded one period.
     pub wakeups_over_period: u64,
+}
+
+impl OverrunCounts {
+    /// Adds `o`'s counts to these (the merge of several loops).
+    pub fn add(&mut self, o: &OverrunCounts) {
+        self.frames_over_budget_raw += o.frames_over_budget_raw;
+        self.frames_over_budget_corrected += o.frames_over_budget_corrected;
+        self.overruns_compute += o.overruns_compute;
+        self.overruns_late_wakeup += o.overruns_late_wakeup;
+        self.overruns_compute_backlog += o.overruns_compute_backlog;
+        self.overruns_preempted += o.overruns_preempted;
+        self.overruns_stalled += o.overruns_stalled;
+        self.deadline_overruns += o.deadline_overruns;
+        self.frames_caught_up += o.frames_caught_up;
+        self.frames_skipped += o.frames_skipped;
+        self.wakeups_over_period += o.wakeups_over_period;
+    }
+}
+
+/// Every frame's figures of one loop.
+#[derive(Debug, Clone, Default)]
+pub struct FrameStats {
+    /// The first [`OVERRUN_LOG`] deadline overruns caused by the OS, and the slots used.
+    pub overrun_log: ([OverrunRecord; OVERRUN_LOG], usize),
+    /// The first [`OVERRUN_LOG`] compute overruns, and the slots used.
+    pub overrun_log_compute: ([OverrunRecord; OVERRUN_LOG], usize),
+    /// Frames run.
+    pub frames: u64,
+    /// Wake-up lateness of frames that slept (wake-up time minus deadline), ns.
+    pub wakeup_lateness: LatencyHist,
+    /// Compute time of every frame, wall clock (start of its work to its end), ns:
+    /// includes any time the OS or the hypervisor took the CPU away mid-frame.
+    pub compute_wall: LatencyHist,
+    /// Raw CPU time of every frame (`CLOCK_THREAD_CPUTIME_ID`), ns. On a guest without
+    /// steal-time accounting this includes the hypervisor's holds of the vCPU.
+    pub compute_cpu: LatencyHist,
+    /// CPU time less what the stall witness saw the CPU held during the frame, ns (the
+    /// same as [`Self::compute_cpu`] without a witness): what compute is judged by.
+    pub compute_corrected: LatencyHist,
+    /// The frames counted by cause.
+    pub counts: OverrunCounts,
 }
 
 impl FrameStats {

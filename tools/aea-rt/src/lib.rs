@@ -47,7 +47,7 @@ pub mod phases;
 pub mod report;
 pub mod witness;
 
-pub use accounting::{Dist, FrameStats, LatencyHist, OverrunCause};
+pub use accounting::{Dist, FrameStats, LatencyHist, OverrunCause, OverrunCounts};
 pub use os::{RtConfig, RtSetup};
 pub use periodic::{Frame, Periodic, PeriodicConfig, PeriodicCreateError};
 pub use phases::Phases;

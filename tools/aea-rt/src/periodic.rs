@@ -18,16 +18,16 @@
 //!   the thread's CPU time: with a [`crate::witness::StallWitness`] on the loop's CPU,
 //!   the part of the frame the witness saw the whole CPU held is taken off first (the
 //!   *corrected* figure). Both are counted against the budget:
-//!   [`FrameStats::frames_over_budget_raw`] and
-//!   [`FrameStats::frames_over_budget_corrected`] (= [`FrameStats::overruns_compute`]);
+//!   [`crate::OverrunCounts::frames_over_budget_raw`] and
+//!   [`crate::OverrunCounts::frames_over_budget_corrected`] (= [`crate::OverrunCounts::overruns_compute`]);
 //! - **late wake-up** (the OS's doing): a frame that fitted its budget but ended after
 //!   its deadline plus one period because it started late (the OS or the hypervisor
 //!   woke it late), or was stretched by preemption / a stolen vCPU
-//!   ([`FrameStats::overruns_preempted`]; [`FrameStats::overruns_stalled`] when its raw
+//!   ([`crate::OverrunCounts::overruns_preempted`]; [`crate::OverrunCounts::overruns_stalled`] when its raw
 //!   CPU time was over budget only by what the witness saw held), or is a catch-up
 //!   frame in the backlog of such a frame. A catch-up frame in the backlog of a compute
 //!   overrun that missed its deadline is counted apart
-//!   ([`FrameStats::overruns_compute_backlog`]).
+//!   ([`crate::OverrunCounts::overruns_compute_backlog`]).
 //!
 //! **Late-frame policy: catch up within a bound, beyond it skip and count.** When a
 //! frame's deadline has already passed at [`Periodic::wait`], the frame runs at once
@@ -35,7 +35,7 @@
 //! [`PeriodicConfig::max_catchup_frames`] periods behind: a plant whose simulated time
 //! must stay locked to the wall clock gets every frame, late by at most the bound. If
 //! it is further behind, the deadlines in between are given up
-//! ([`FrameStats::frames_skipped`]) and the loop resumes on the next deadline of the
+//! ([`crate::OverrunCounts::frames_skipped`]) and the loop resumes on the next deadline of the
 //! original grid: the work is not dropped (the caller still runs its next frame), but
 //! from then on its frames run that many periods later than their grid position.
 //!
@@ -208,7 +208,7 @@ impl Periodic {
             let late = woke.saturating_sub(deadline);
             self.stats.wakeup_lateness.record_ns(late);
             if late > p {
-                self.stats.wakeups_over_period += 1;
+                self.stats.counts.wakeups_over_period += 1;
             }
             (woke, true)
         } else {
@@ -216,10 +216,10 @@ impl Periodic {
             if behind >= self.cfg.max_catchup_frames {
                 skipped = behind;
                 self.next += behind;
-                self.stats.frames_skipped += behind;
+                self.stats.counts.frames_skipped += behind;
                 deadline = self.epoch_ns + self.next * p;
             }
-            self.stats.frames_caught_up += 1;
+            self.stats.counts.frames_caught_up += 1;
             (now, false)
         };
         let f = Frame {
@@ -273,16 +273,16 @@ impl Periodic {
         st.frames += 1;
         let budget = self.cfg.compute_budget_ns;
         if cpu > budget {
-            st.frames_over_budget_raw += 1;
+            st.counts.frames_over_budget_raw += 1;
         }
         let over_budget = corrected > budget;
         if over_budget {
-            st.frames_over_budget_corrected += 1;
-            st.overruns_compute += 1;
+            st.counts.frames_over_budget_corrected += 1;
+            st.counts.overruns_compute += 1;
         }
         let missed = end_ns > f.deadline_ns + self.cfg.period_ns;
         if missed {
-            st.deadline_overruns += 1;
+            st.counts.deadline_overruns += 1;
         }
         let cause = if over_budget {
             OverrunCause::Compute
@@ -291,7 +291,7 @@ impl Periodic {
             return None;
         } else if cpu > budget {
             // Over budget only with the witnessed stall counted: the machine's.
-            st.overruns_stalled += 1;
+            st.counts.overruns_stalled += 1;
             OverrunCause::LateWakeup
         } else if !f.slept {
             match self.backlog {
@@ -302,14 +302,14 @@ impl Periodic {
             }
         } else {
             if wall > budget && f.lateness_ns() <= self.cfg.period_ns {
-                st.overruns_preempted += 1;
+                st.counts.overruns_preempted += 1;
             }
             OverrunCause::LateWakeup
         };
         match cause {
             OverrunCause::Compute => {}
-            OverrunCause::LateWakeup => st.overruns_late_wakeup += 1,
-            OverrunCause::ComputeBacklog => st.overruns_compute_backlog += 1,
+            OverrunCause::LateWakeup => st.counts.overruns_late_wakeup += 1,
+            OverrunCause::ComputeBacklog => st.counts.overruns_compute_backlog += 1,
         }
         st.log_overrun(crate::accounting::OverrunRecord {
             index: f.index,
@@ -432,13 +432,13 @@ mod tests {
             Some(OverrunCause::LateWakeup)
         );
         let s = p.stats();
-        assert_eq!(s.overruns_compute, 2);
-        assert_eq!(s.frames_over_budget_raw, 2);
-        assert_eq!(s.frames_over_budget_corrected, 2);
-        assert_eq!(s.overruns_compute_backlog, 1);
-        assert_eq!(s.overruns_late_wakeup, 3);
-        assert_eq!(s.overruns_preempted, 1);
-        assert_eq!(s.deadline_overruns, 5);
+        assert_eq!(s.counts.overruns_compute, 2);
+        assert_eq!(s.counts.frames_over_budget_raw, 2);
+        assert_eq!(s.counts.frames_over_budget_corrected, 2);
+        assert_eq!(s.counts.overruns_compute_backlog, 1);
+        assert_eq!(s.counts.overruns_late_wakeup, 3);
+        assert_eq!(s.counts.overruns_preempted, 1);
+        assert_eq!(s.counts.deadline_overruns, 5);
         assert_eq!(s.frames, 8);
         assert_eq!(s.overrun_records().count(), 6);
     }
@@ -467,10 +467,13 @@ mod tests {
             None
         );
         let s = p.stats();
-        assert_eq!((s.overruns_compute, s.overruns_late_wakeup), (1, 1));
-        assert_eq!(s.overruns_stalled, 1);
-        assert_eq!(s.frames_over_budget_raw, 3);
-        assert_eq!(s.frames_over_budget_corrected, 1);
+        assert_eq!(
+            (s.counts.overruns_compute, s.counts.overruns_late_wakeup),
+            (1, 1)
+        );
+        assert_eq!(s.counts.overruns_stalled, 1);
+        assert_eq!(s.counts.frames_over_budget_raw, 3);
+        assert_eq!(s.counts.frames_over_budget_corrected, 1);
     }
 
     #[test]
@@ -497,7 +500,7 @@ mod tests {
         let f = p.wait();
         assert!(!f.slept);
         assert!(f.skipped >= 49, "{f:?}");
-        assert_eq!(p.stats().frames_skipped, f.skipped);
+        assert_eq!(p.stats().counts.frames_skipped, f.skipped);
         p.end(&f);
     }
 
@@ -508,6 +511,6 @@ mod tests {
         let f = p.wait();
         assert!(!f.slept && f.skipped == 0 && f.index == 0);
         p.end(&f);
-        assert_eq!(p.stats().frames_caught_up, 1);
+        assert_eq!(p.stats().counts.frames_caught_up, 1);
     }
 }

@@ -26,7 +26,7 @@
 //! # }
 //! ```
 
-use crate::accounting::{Dist, LatencyHist, OverrunCause};
+use crate::accounting::{Dist, LatencyHist, OverrunCause, OverrunCounts};
 use crate::cyclictest::CyclictestResult;
 use crate::os::RtSetup;
 use crate::periodic::Periodic;
@@ -88,28 +88,9 @@ pub struct LoopFigures {
     pub max_catchup_frames: u64,
     /// Frames run.
     pub frames: u64,
-    /// Compute overruns: frames whose corrected CPU time exceeded the budget.
-    pub overruns_compute: u64,
-    /// Deadline overruns caused by the OS (the frame fitted the budget).
-    pub overruns_late_wakeup: u64,
-    /// Deadline overruns in the backlog of a compute overrun (the frame fitted the budget).
-    pub overruns_compute_backlog: u64,
-    /// Of `overruns_late_wakeup`: woke on time, stretched by preemption.
-    pub overruns_preempted: u64,
-    /// Of `overruns_late_wakeup`: over budget raw only by a witnessed stall.
-    pub overruns_stalled: u64,
-    /// Frames that ended after their deadline plus one period, any cause.
-    pub deadline_overruns: u64,
-    /// Frames whose raw CPU time exceeded the budget.
-    pub frames_over_budget_raw: u64,
-    /// Frames whose corrected CPU time exceeded the budget (= `overruns_compute`).
-    pub frames_over_budget_corrected: u64,
-    /// Frames run late without sleeping (catch-up).
-    pub frames_caught_up: u64,
-    /// Deadlines given up beyond the catch-up bound.
-    pub frames_skipped: u64,
-    /// Frames whose wake-up lateness alone exceeded one period.
-    pub wakeups_over_period: u64,
+    /// The frames counted by cause (flattened: each count a key of its own).
+    #[serde(flatten)]
+    pub counts: OverrunCounts,
     /// Raw CPU time per frame (`CLOCK_THREAD_CPUTIME_ID`), us.
     pub compute_us: Dist,
     /// CPU time less the stalls the witness saw, per frame, us.
@@ -195,17 +176,7 @@ impl LoopReport {
                 compute_budget_us: cfg.compute_budget_ns / 1000,
                 max_catchup_frames: cfg.max_catchup_frames,
                 frames: s.frames,
-                overruns_compute: s.overruns_compute,
-                overruns_late_wakeup: s.overruns_late_wakeup,
-                overruns_compute_backlog: s.overruns_compute_backlog,
-                overruns_preempted: s.overruns_preempted,
-                overruns_stalled: s.overruns_stalled,
-                deadline_overruns: s.deadline_overruns,
-                frames_over_budget_raw: s.frames_over_budget_raw,
-                frames_over_budget_corrected: s.frames_over_budget_corrected,
-                frames_caught_up: s.frames_caught_up,
-                frames_skipped: s.frames_skipped,
-                wakeups_over_period: s.wakeups_over_period,
+                counts: s.counts,
                 compute_us: s.compute_cpu.dist(),
                 compute_corrected_us: s.compute_corrected.dist(),
                 compute_wall_us: s.compute_wall.dist(),
@@ -354,26 +325,9 @@ pub struct TimingSummary {
     pub compute_budget_us: Option<u64>,
     /// Frames of all loops.
     pub frames: u64,
-    /// Compute overruns: frames whose corrected CPU time exceeded their loop's budget.
-    pub overruns_compute: u64,
-    /// Deadline overruns caused by the OS.
-    pub overruns_late_wakeup: u64,
-    /// Deadline overruns in the backlog of a compute overrun.
-    pub overruns_compute_backlog: u64,
-    /// Of `overruns_late_wakeup`: preempted mid-frame.
-    pub overruns_preempted: u64,
-    /// Of `overruns_late_wakeup`: in a machine stall the witness saw.
-    pub overruns_stalled: u64,
-    /// Frames that ended after their deadline plus one period.
-    pub deadline_overruns: u64,
-    /// Frames whose raw CPU time exceeded the budget.
-    pub frames_over_budget_raw: u64,
-    /// Frames whose corrected CPU time exceeded the budget.
-    pub frames_over_budget_corrected: u64,
-    /// Catch-up frames.
-    pub frames_caught_up: u64,
-    /// Deadlines given up.
-    pub frames_skipped: u64,
+    /// The loops' frames counted by cause, summed (flattened: each count a key of its own).
+    #[serde(flatten)]
+    pub counts: OverrunCounts,
     /// Raw CPU time per frame, us.
     pub compute_us: Dist,
     /// Corrected CPU time per frame, us.
@@ -443,16 +397,10 @@ impl TimingSummary {
             period_us: same(loops.iter().map(|l| l.figures.period_us)),
             compute_budget_us: same(loops.iter().map(|l| l.figures.compute_budget_us)),
             frames: sum(|f| f.frames),
-            overruns_compute: sum(|f| f.overruns_compute),
-            overruns_late_wakeup: sum(|f| f.overruns_late_wakeup),
-            overruns_compute_backlog: sum(|f| f.overruns_compute_backlog),
-            overruns_preempted: sum(|f| f.overruns_preempted),
-            overruns_stalled: sum(|f| f.overruns_stalled),
-            deadline_overruns: sum(|f| f.deadline_overruns),
-            frames_over_budget_raw: sum(|f| f.frames_over_budget_raw),
-            frames_over_budget_corrected: sum(|f| f.frames_over_budget_corrected),
-            frames_caught_up: sum(|f| f.frames_caught_up),
-            frames_skipped: sum(|f| f.frames_skipped),
+            counts: loops.iter().fold(OverrunCounts::default(), |mut c, l| {
+                c.add(&l.figures.counts);
+                c
+            }),
             compute_us: hist(|h| &h.compute_ns).dist(),
             compute_corrected_us: hist(|h| &h.compute_corrected_ns).dist(),
             compute_wall_us: hist(|h| &h.compute_wall_ns).dist(),
@@ -513,8 +461,8 @@ mod tests {
     #[test]
     fn a_loop_report_round_trips_and_counts_frames_over_budget() {
         let r = loop_with("plant", &[50_000, 250_000, 20_000]);
-        assert_eq!(r.figures.frames_over_budget_raw, 1);
-        assert_eq!(r.figures.overruns_compute, 1);
+        assert_eq!(r.figures.counts.frames_over_budget_raw, 1);
+        assert_eq!(r.figures.counts.overruns_compute, 1);
         assert_eq!(r.figures.overrun_log.len(), 1);
         assert_eq!(r.figures.overrun_log[0].cause, OverrunCause::Compute);
         let v = serde_json::to_value(&r).unwrap();
@@ -543,8 +491,8 @@ mod tests {
         let b = loop_with("ems", &[20_000, 20_000]);
         let t = TimingSummary::merge(&[&a, &b], None, None, 81);
         assert_eq!(t.frames, 5);
-        assert_eq!(t.overruns_compute, 2);
-        assert_eq!(t.frames_over_budget_corrected, 2);
+        assert_eq!(t.counts.overruns_compute, 2);
+        assert_eq!(t.counts.frames_over_budget_corrected, 2);
         assert_eq!(t.compute_us.count, 5);
         assert!(t.compute_us.max_us > 299.0);
         assert_eq!((t.period_us, t.compute_budget_us), (Some(1000), Some(200)));

@@ -51,5 +51,5 @@ fn real_compute_stays_compute_with_a_witness() {
         "{:?}",
         p.stats().overrun_log
     );
-    assert_eq!(p.stats().overruns_compute, 1);
+    assert_eq!(p.stats().counts.overruns_compute, 1);
 }

@@ -24,6 +24,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod engine;
+pub mod events;
 pub mod mission;
 pub mod models;
 pub mod ode23;

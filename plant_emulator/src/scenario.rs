@@ -84,14 +84,18 @@ fn default_overload() -> f64 {
 }
 
 impl EpgsConfig {
-    /// Rating online, kW (halved by an engine failure on a twin).
-    pub fn online_rating_kw(&self) -> f64 {
-        let n = if self.engine_failed {
+    /// Generators on line at the start (one less with an engine failed).
+    pub fn online_generators(&self) -> u32 {
+        if self.engine_failed {
             self.generators.saturating_sub(1)
         } else {
             self.generators
-        };
-        self.rating_kw * f64::from(n)
+        }
+    }
+
+    /// Rating online, kW (halved by an engine failure on a twin).
+    pub fn online_rating_kw(&self) -> f64 {
+        self.rating_kw * f64::from(self.online_generators())
     }
 }
 
@@ -204,6 +208,8 @@ struct RawScenario {
     enable: EnableTimes,
     aircraft: AircraftConfig,
     ems: EmsConfig,
+    #[serde(default)]
+    events: Vec<toml::Spanned<crate::events::RawEvent>>,
 }
 
 /// A loaded scenario: configuration plus its mission profile.
@@ -229,6 +235,8 @@ pub struct Scenario {
     pub ems: EmsConfig,
     /// Mission profile.
     pub mission: Mission,
+    /// The event schedule (`[[events]]`), sorted by time: applied by the plant.
+    pub events: Vec<crate::events::Event>,
 }
 
 /// Why a scenario could not be loaded. Each message names the file, the field and what was expected.
@@ -256,6 +264,20 @@ pub enum ScenarioLoadError {
         /// File.
         file: String,
         /// Field path.
+        field: String,
+        /// What was expected.
+        expected: String,
+    },
+    /// A bad `[[events]]` entry.
+    #[error("{file}: line {line}: field `events[{index}].{field}`: expected {expected}")]
+    Event {
+        /// Scenario file.
+        file: String,
+        /// Line of the event's table (1-based).
+        line: usize,
+        /// The event's index in the file (0-based).
+        index: usize,
+        /// Its field.
         field: String,
         /// What was expected.
         expected: String,
@@ -303,6 +325,19 @@ impl Scenario {
         })?;
         let mission_path = path.parent().unwrap_or(Path::new(".")).join(&raw.mission);
         let mission = load_mission(&mission_path)?;
+        let end_s = mission.points().last().map_or(0.0, |p| p.t_s);
+        let raw_events: Vec<_> = raw.events.iter().map(|e| e.get_ref()).collect();
+        let events =
+            crate::events::parse(&raw_events, raw.epgs.generators, end_s).map_err(|e| {
+                let span = raw.events[e.index].span();
+                ScenarioLoadError::Event {
+                    file: file.clone(),
+                    line: text[..span.start.min(text.len())].matches('\n').count() + 1,
+                    index: e.index,
+                    field: e.field.to_string(),
+                    expected: e.expected,
+                }
+            })?;
         let scen = Scenario {
             name: raw.name,
             description: raw.description,
@@ -314,6 +349,7 @@ impl Scenario {
             aircraft: raw.aircraft,
             ems: raw.ems,
             mission,
+            events,
         };
         scen.validate(&file)?;
         Ok(scen)
@@ -336,6 +372,9 @@ impl Scenario {
                 "epgs.generators",
                 "at least 1 (at least 2 with engine_failed = true)",
             );
+        }
+        if e.generators as usize > crate::events::MAX_GENERATORS {
+            return bad("epgs.generators", "at most 4 generators");
         }
         if !(200.0..=300.0).contains(&e.voltage_v) {
             return bad(

@@ -51,6 +51,7 @@ pub use trim::TrimError;
 use electrical::sspc_ratings;
 use layout::{Env, Layout, Signals};
 
+use crate::events::{Event, EventState, combine};
 use crate::mission::{Mission, MissionPoint};
 use crate::models::cabin::{self, Cabin};
 use crate::models::ecs::{self, Ecs};
@@ -179,6 +180,13 @@ pub struct Plant {
     /// The generator's healthy current limit and on-line state (what `dist` scales).
     i_lim_healthy_a: f64,
     online_healthy: bool,
+    /// The scenario's event schedule, by time, and the next one due.
+    events: Vec<Event>,
+    next_event: usize,
+    /// What the events applied so far have made of the plant.
+    ev_state: EventState,
+    /// The fault insertion's disturbances (`dist` is these with the events').
+    dist_ext: Disturbances,
 }
 
 impl Plant {
@@ -239,6 +247,10 @@ impl Plant {
             dist_changed: false,
             i_lim_healthy_a: 0.0,
             online_healthy: false,
+            events: scen.events.clone(),
+            next_event: 0,
+            ev_state: EventState::new(scen.epgs.generators as usize, scen.epgs.engine_failed),
+            dist_ext: Disturbances::default(),
         };
         p.i_lim_healthy_a = p.epgs.i_lim;
         p.online_healthy = p.epgs.online;
@@ -287,15 +299,51 @@ impl Plant {
         &self.meas
     }
 
-    /// The physical faults in force.
+    /// The physical faults in force: the fault insertion's and the scenario's events'
+    /// together ([`crate::events::combine`]).
     pub fn disturbances(&self) -> &Disturbances {
         &self.dist
     }
 
-    /// Sets the physical faults from the next frame on (fault insertion).
-    /// Taking the generator off line resets its voltage regulator (the GCU
-    /// de-excites); bringing it back re-excites it from that reset state.
+    /// Generators on line by the scenario's events so far (the fault insertion's
+    /// `gen_online` comes on top).
+    pub fn generators_online(&self) -> usize {
+        self.ev_state.generators_online()
+    }
+
+    /// Sets the fault insertion's physical faults from the next frame on; the
+    /// scenario's events stay in force beside them.
     pub fn set_disturbances(&mut self, d: &Disturbances) {
+        if *d == self.dist_ext {
+            return;
+        }
+        self.dist_ext = *d;
+        self.apply_disturbances(&combine(d, &self.ev_state.disturbances()));
+    }
+
+    /// Applies the events due by `t_s` (at the start of the frame that begins at `t_s`).
+    fn apply_due_events(&mut self, t_s: f64) {
+        let mut any = false;
+        while let Some(e) = self.events.get(self.next_event)
+            && e.t_s <= t_s + 1e-9
+        {
+            let kind = e.kind;
+            self.ev_state.apply(&kind);
+            self.next_event += 1;
+            any = true;
+        }
+        if any {
+            // the machines left on line share the load (the last one lost keeps its
+            // equivalent: the bus is off line then)
+            self.epgs.parallel = self.ev_state.generators_online().max(1) as f64;
+            let d = combine(&self.dist_ext, &self.ev_state.disturbances());
+            self.apply_disturbances(&d);
+        }
+    }
+
+    /// Puts `d` in force. Taking the generator off line resets its voltage regulator
+    /// (the GCU de-excites); bringing it back re-excites it from that reset state.
+    fn apply_disturbances(&mut self, d: &Disturbances) {
         if *d == self.dist {
             return;
         }
@@ -341,7 +389,7 @@ impl Plant {
     pub fn stored_energy_j(&self) -> f64 {
         if self.levels.epgs == Level::Level2 {
             let o = self.lay.epgs;
-            0.5 * epgs::L_H * self.x[o] * self.x[o]
+            0.5 * self.epgs.l_h() * self.x[o] * self.x[o]
                 + 0.5 * epgs::C_F * self.x[o + 1] * self.x[o + 1]
         } else {
             0.0

@@ -16,6 +16,9 @@ impl Plant {
     /// Advances one 1 ms frame under `cmd`. Allocation-free.
     pub fn step_frame(&mut self, cmd: &Commands) {
         let t0 = self.t_s;
+        if self.next_event < self.events.len() {
+            self.apply_due_events(t0);
+        }
         let f = self.frame;
         let mid = f.is_multiple_of(MID_FRAMES);
         let slow = f.is_multiple_of(SLOW_FRAMES);

@@ -18,6 +18,8 @@ impl Plant {
         self.mp = self.mission.sample(self.t_s, &mut self.cursor);
         self.env = Env::from(&self.mp, None);
         self.en = Enabled::all();
+        // the events of the mission before the test start are in force at the trim point
+        self.apply_due_events(self.t_s);
         for s in self.sspc.iter_mut() {
             s.command(1.0);
             s.frac = 1.0;
@@ -45,7 +47,7 @@ impl Plant {
             let i = Epgs::load_current(v, g, p, v);
             self.x[lay.epgs] = i;
             self.x[lay.epgs + 1] = v;
-            self.x[lay.epgs + 2] = v + (epgs::R_S_OHM + self.epgs.r_c_ohm) * i;
+            self.x[lay.epgs + 2] = v + (epgs::R_S_OHM + self.epgs.r_c_ohm) / self.epgs.parallel * i;
             self.x[lay.epgs + 3] = self.x[lay.epgs + 2];
         }
         let active: Vec<usize> = (0..lay.n).filter(|&i| !self.is_frozen(i)).collect();

@@ -135,8 +135,12 @@ pub struct Epgs {
     pub online: bool,
     /// Generator shaft speed, rpm.
     pub speed_rpm: f64,
-    /// Commutation resistance at the present frequency, ohm.
+    /// Commutation resistance at the present frequency, ohm (of one machine).
     pub r_c_ohm: f64,
+    /// Machines on line in parallel behind the closed bus tie (>= 1), sharing the
+    /// current equally: the equivalent machine has 1/n of one machine's resistances and
+    /// inductance and n times its no-load (core, windage) losses.
+    pub parallel: f64,
 }
 
 /// Electrical outputs.
@@ -172,6 +176,7 @@ impl Epgs {
             online: rating_w > 0.0,
             speed_rpm: 0.0,
             r_c_ohm: R_C_OHM,
+            parallel: cfg.online_generators().max(1) as f64,
         };
         e.set_speed(GEN_PER_NP * NP_REF_RPM);
         e
@@ -201,11 +206,29 @@ impl Epgs {
         }
     }
 
-    /// Internal loss at DC current `i_a`, W.
+    /// Internal loss at DC current `i_a` (shared by the machines in parallel), W.
     #[inline]
     pub fn loss_w(&self, i_a: f64) -> f64 {
-        let (c, w, cu, r) = losses_w(self.speed_rpm, i_a);
-        c + w + cu + r
+        let (c, w, cu, r) = losses_w(self.speed_rpm, i_a / self.parallel);
+        (c + w + cu + r) * self.parallel
+    }
+
+    /// Winding + rectifier resistance of the equivalent machine, ohm.
+    #[inline]
+    pub fn r_s_ohm(&self) -> f64 {
+        R_S_OHM / self.parallel
+    }
+
+    /// Commutation resistance of the equivalent machine, ohm.
+    #[inline]
+    pub fn r_c_eq_ohm(&self) -> f64 {
+        self.r_c_ohm / self.parallel
+    }
+
+    /// Inductance of the equivalent machine, H.
+    #[inline]
+    pub fn l_h(&self) -> f64 {
+        L_H / self.parallel
     }
 
     /// Load current of a ZIP load at voltage `v`.
@@ -266,7 +289,7 @@ impl Epgs {
         let e = x[3].min(self.e_max).max(0.0);
         dx[3] = (self.emf_cmd(x) - x[3]) / TAU_FIELD_S;
         // The rectifier blocks reverse current.
-        let di = (e - (R_S_OHM + self.r_c_ohm) * i - v) / L_H;
+        let di = (e - (R_S_OHM + self.r_c_ohm) / self.parallel * i - v) / self.l_h();
         dx[0] = if i <= 0.0 && di < 0.0 { 0.0 } else { di };
         dx[1] = (i.max(0.0) - Self::load_current(v, g_s, p_w, self.v_ref)) / C_F;
         let mut dxr = KI * (self.v_ref - v) - K_LIM * (i - self.i_lim).max(0.0);
@@ -296,7 +319,7 @@ impl Epgs {
                     v,
                     i,
                     loss_w,
-                    shaft_w: (e - self.r_c_ohm * i) * i + loss_w - R_S_OHM * i * i,
+                    shaft_w: (e - self.r_c_eq_ohm() * i) * i + loss_w - self.r_s_ohm() * i * i,
                     limiting: i > self.i_lim,
                     speed_rpm: self.speed_rpm,
                     frequency_hz: self.frequency_hz(),
@@ -324,7 +347,7 @@ impl Epgs {
         }
         let v = self.v_ref;
         let i = g_s * v + p_w / v;
-        let r = R_S_OHM + self.r_c_ohm;
+        let r = (R_S_OHM + self.r_c_ohm) / self.parallel;
         if i <= self.i_lim && v + r * i > self.e_max {
             // too slow for full field to hold V_ref: e_max = v + r (g v + p / v), upper root
             let a = 1.0 + r * g_s;
@@ -348,7 +371,7 @@ impl Epgs {
                 i,
                 loss_w,
                 shaft_w: v * i + loss_w,
-                emf_v: v + (R_S_OHM + self.r_c_ohm) * i,
+                emf_v: v + (R_S_OHM + self.r_c_ohm) / self.parallel * i,
                 ..base
             };
         }
@@ -368,7 +391,7 @@ impl Epgs {
             loss_w,
             shaft_w: v * il + loss_w,
             limiting: true,
-            emf_v: v + (R_S_OHM + self.r_c_ohm) * il,
+            emf_v: v + (R_S_OHM + self.r_c_ohm) / self.parallel * il,
             ..base
         }
     }

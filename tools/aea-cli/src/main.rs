@@ -30,6 +30,8 @@ enum Command {
     Ems(cmd::ems::Args),
     /// Plant and firmware in one process, no transports (`--ems on|off`, `--solver fixed|ode23`).
     Simulate(cmd::simulate::Args),
+    /// The plots and the one self-contained report.html of any run directory.
+    Report(cmd::report::Args),
     /// A study: a grid and/or Latin hypercube over scenario keys, resumable, sharded
     /// (`--shard I/N`); `aea sweep merge DIR... --out DIR` joins shards.
     Sweep(cmd::sweep::Args),
@@ -48,6 +50,7 @@ fn main() {
         Command::Hub(args) => cmd::hub::run(&args),
         Command::Run(args) => cmd::run::run(&args),
         Command::Sweep(args) => cmd::sweep::run(&args),
+        Command::Report(args) => cmd::report::run(&args),
         Command::Plant(args) => cmd::plant::run(&args),
         Command::Ems(args) => cmd::ems::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),

@@ -10,6 +10,8 @@
 //! - [`recorder`]: the telemetry recorder (iceoryx2 -> trace rows) and the CAN log.
 //! - [`rig`]: `aea run`: hub, EMS and plant as processes, recorded, summarised.
 //! - [`plots`]: `power.png`, `cabin.png` of a run; [`timing`]: the real-time figures and `timing.png`.
+//! - [`run_report`]: `aea report RUN_DIR`: the plots of any run directory and its one
+//!   self-contained `report.html`; [`html`]: the pieces it shares with the study's page.
 //!
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -21,10 +23,12 @@
 //! ```
 
 pub mod error;
+pub mod html;
 pub mod plots;
 pub mod recorder;
 pub mod report;
 pub mod rig;
+pub mod run_report;
 pub mod simulate;
 pub mod summary;
 pub mod supervisor;

@@ -3,7 +3,8 @@
 //! processes ([`crate::supervisor`]), records the iceoryx2 telemetry, shows a progress
 //! line, takes test equipment's commands on standard input (`restart NAME`, `stop`),
 //! stops everything cleanly (also on Ctrl-C or when a child dies), then writes the one
-//! summary against the no-EMS baseline of the same scenario, run in-process.
+//! summary against the no-EMS baseline of the same scenario, run in-process, and its
+//! plots and `report.html` ([`crate::run_report`]).
 
 use crate::HarnessError;
 use crate::recorder::{ClientRecorder, TelemetryRecorder};
@@ -141,6 +142,9 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         "power.png",
         "cabin.png",
         "timing.png",
+        crate::run_report::REPORT_FILE,
+        crate::run_report::BASELINE_TRACE_FILE,
+        crate::run_report::CYCLICTEST_FILE,
     ] {
         let _ = std::fs::remove_file(out.join(stale));
     }
@@ -553,9 +557,16 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         // a missing or unreadable loop report fails the run
         let rt = crate::timing::RtReports::of(&plant, ems.as_ref())?;
         summary.timing = Some(rt.summary(ct, ct_priority));
-        rt.plot(out, ct)?;
+        if let Some(ct) = ct {
+            // timing.png draws its histogram (aea report reads it back)
+            crate::report::write_json(&out.join(crate::run_report::CYCLICTEST_FILE), ct)?;
+        }
     }
+    let bp = out.join(crate::run_report::BASELINE_TRACE_FILE);
+    plant_emulator::record::trace::write_csv(&bp, &base.trace)
+        .map_err(|e| HarnessError::failed(format!("{}: {e}", bp.display())))?;
     crate::report::write_json(&out.join("summary.json"), &summary)?;
-    crate::plots::run_plots(out, &summary, &rows, &base.trace)?;
+    // The plots and report.html, drawn once, from the files just written (as `aea report`).
+    crate::run_report::write(out, None)?;
     Ok(summary)
 }

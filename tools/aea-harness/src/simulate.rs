@@ -30,6 +30,8 @@ pub struct Simulated {
     pub summary: Summary,
     /// The run itself.
     pub run: RunResult,
+    /// The no-EMS baseline's trace (`trace_no_ems.csv`, grey on `cabin.png`).
+    pub baseline_trace: Vec<trace::Row>,
 }
 
 fn run_error(e: RunError) -> HarnessError {
@@ -91,13 +93,24 @@ pub fn simulate_against(
         strategy: if opts.ems { strategy } else { "off".into() },
     };
     let summary = Summary::new(ctx, run.figures.clone(), &run.trace, &run.meta, &base);
-    Ok(Simulated { summary, run })
+    Ok(Simulated {
+        summary,
+        run,
+        baseline_trace: base.trace,
+    })
 }
 
-/// Writes `summary.json` and `trace.csv` of a simulated run into `dir`.
+/// Writes `summary.json`, `trace.csv` and `trace_no_ems.csv` (the baseline's trace) of a
+/// simulated run into `dir`.
 pub fn write(dir: &Path, sim: &Simulated) -> Result<(), HarnessError> {
     crate::report::write_json(&dir.join("summary.json"), &sim.summary)?;
-    let tp = dir.join("trace.csv");
-    trace::write_csv(&tp, &sim.run.trace)
-        .map_err(|e| HarnessError::failed(format!("{}: cannot write: {e}", tp.display())))
+    for (file, rows) in [
+        ("trace.csv", &sim.run.trace),
+        (crate::run_report::BASELINE_TRACE_FILE, &sim.baseline_trace),
+    ] {
+        let tp = dir.join(file);
+        trace::write_csv(&tp, rows)
+            .map_err(|e| HarnessError::failed(format!("{}: cannot write: {e}", tp.display())))?;
+    }
+    Ok(())
 }

@@ -65,8 +65,9 @@ impl std::fmt::Display for CyclictestError {
 
 impl std::error::Error for CyclictestError {}
 
-/// A cyclictest run and what it measured.
-#[derive(Debug, Clone)]
+/// A cyclictest run and what it measured (`cyclictest.json` of a real-time run, so that
+/// `aea report` can draw its histogram again).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct CyclictestResult {
     /// Wake-up latency of every thread together, ns (1 us resolution).
     pub hist: LatencyHist,

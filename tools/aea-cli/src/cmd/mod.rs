@@ -5,6 +5,7 @@ pub mod ems;
 pub mod hub;
 pub mod node;
 pub mod plant;
+pub mod report;
 pub mod rt;
 pub mod run;
 pub mod simulate;

@@ -1,6 +1,7 @@
 //! `aea simulate`: plant and firmware linked in one process, no transports, as
-//! fast as the machine goes (`aea_harness::simulate` does it). Writes `summary.json`
-//! and `trace.csv` into the output directory (default `runs/<scenario>/`).
+//! fast as the machine goes (`aea_harness::simulate` does it). Writes `summary.json`,
+//! `trace.csv` and `trace_no_ems.csv` into the output directory (default
+//! `runs/<scenario>/`); with `--report`, the plots and `report.html` too.
 
 use crate::cmd::node::load_scenario;
 use crate::error::CliError;
@@ -73,6 +74,9 @@ pub struct Args {
     /// Override the scenario's EMS strategy: `paper` or `predictive`.
     #[arg(long)]
     pub strategy: Option<String>,
+    /// Also draw the plots and write `report.html` (as `aea report OUT`).
+    #[arg(long)]
+    pub report: bool,
 }
 
 /// Runs `aea simulate`.
@@ -122,5 +126,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     aea_harness::simulate::write(&out, &sim)?;
     print!("aea simulate: ");
     sim.summary.print(&out);
+    if args.report {
+        let page = aea_harness::run_report::write(&out, None)?;
+        println!("aea simulate: report {}", page.display());
+    }
     Ok(())
 }

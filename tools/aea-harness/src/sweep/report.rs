@@ -6,7 +6,7 @@
 //! otherwise), and the table of runs.
 
 use crate::HarnessError;
-use base64::Engine;
+use crate::html::{self, esc};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::Path;
@@ -107,12 +107,6 @@ pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
     (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
-
 /// Writes `report.html` and `pareto.png` of the study in `dir` (its `results.csv`);
 /// `params` are the parameter columns.
 pub fn write(dir: &Path, name: &str, params: &[String]) -> Result<(), HarnessError> {
@@ -130,10 +124,10 @@ pub fn write(dir: &Path, name: &str, params: &[String]) -> Result<(), HarnessErr
         .collect::<Result<_, _>>()
         .map_err(|e| fail(&e))?;
     let t = Table { header, rows };
-    let mut html = String::new();
+    let mut page = html::head(name);
     let _ = write!(
-        html,
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>{n}</title><style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse;font-size:13px}}td,th{{border:1px solid #ccc;padding:3px 6px;text-align:right}}th{{background:#eee}}</style></head><body><h1>Study {n}</h1><p>{k} runs; parameters: {p}.</p>",
+        page,
+        "<h1>Study {n}</h1><p>{k} runs; parameters: {p}.</p>",
         n = esc(name),
         k = t.rows.len(),
         p = esc(&params.join(", "))
@@ -148,7 +142,7 @@ pub fn write(dir: &Path, name: &str, params: &[String]) -> Result<(), HarnessErr
             };
             if y.iter().all(|v| *v == y[0]) {
                 // the same in every run: said in the table, not worth a picture
-                let _ = write!(html, "<p>{}: {} in every run.</p>", esc(label), y[0]);
+                let _ = write!(page, "<p>{}: {} in every run.</p>", esc(label), y[0]);
                 continue;
             }
             let pts: Vec<(f64, f64)> = peak.iter().copied().zip(y).collect();
@@ -170,27 +164,26 @@ pub fn write(dir: &Path, name: &str, params: &[String]) -> Result<(), HarnessErr
             &png,
         )
         .map_err(HarnessError::failed)?;
-        let b64 = base64::engine::general_purpose::STANDARD
-            .encode(std::fs::read(&png).map_err(|e| fail(&e))?);
+        let img = html::png_img(&png, "Pareto fronts").map_err(|e| fail(&e))?;
         let _ = write!(
-            html,
-            "<h2>Peak power against the costs (Pareto fronts)</h2><img alt=\"Pareto fronts\" style=\"max-width:100%\" src=\"data:image/png;base64,{b64}\">"
+            page,
+            "<h2>Peak power against the costs (Pareto fronts)</h2>{img}"
         );
     }
     // Sensitivity.
     let _ = write!(
-        html,
+        page,
         "<h2>Sensitivity</h2><p>Spearman's rank correlation of each figure with each numeric parameter (+1: rises with it); for a parameter with named values, the mean figure per value.</p><table><tr><th>figure</th>"
     );
     for p in params {
-        let _ = write!(html, "<th>{}</th>", esc(p));
+        let _ = write!(page, "<th>{}</th>", esc(p));
     }
-    html.push_str("</tr>");
+    page.push_str("</tr>");
     for f in FIGURES {
         let Some(y) = t.col(f).and_then(|c| t.numbers(c)) else {
             continue;
         };
-        let _ = write!(html, "<tr><th>{}</th>", esc(f));
+        let _ = write!(page, "<tr><th>{}</th>", esc(f));
         for p in params {
             let cell = match t.col(p) {
                 None => "-".to_string(),
@@ -210,11 +203,11 @@ pub fn write(dir: &Path, name: &str, params: &[String]) -> Result<(), HarnessErr
                     }
                 },
             };
-            let _ = write!(html, "<td>{cell}</td>");
+            let _ = write!(page, "<td>{cell}</td>");
         }
-        html.push_str("</tr>");
+        page.push_str("</tr>");
     }
-    html.push_str("</table>");
+    page.push_str("</table>");
     // The runs.
     let shown: Vec<usize> = ["id", "scenario"]
         .iter()
@@ -223,29 +216,24 @@ pub fn write(dir: &Path, name: &str, params: &[String]) -> Result<(), HarnessErr
         .chain(FIGURES.iter().map(|s| s.to_string()))
         .filter_map(|c| t.col(&c))
         .collect();
-    html.push_str("<h2>Runs</h2><p>Every figure of every run is in <code>results.csv</code>; each run's files are in <code>runs/&lt;id&gt;/</code>.</p><table><tr>");
+    page.push_str("<h2>Runs</h2><p>Every figure of every run is in <code>results.csv</code>; each run's files are in <code>runs/&lt;id&gt;/</code>.</p><table><tr>");
     for c in &shown {
-        let _ = write!(html, "<th>{}</th>", esc(&t.header[*c]));
+        let _ = write!(page, "<th>{}</th>", esc(&t.header[*c]));
     }
-    html.push_str("</tr>");
+    page.push_str("</tr>");
     for r in &t.rows {
-        html.push_str("<tr>");
+        page.push_str("<tr>");
         for c in &shown {
             let v = &r[*c];
-            let v = v.parse::<f64>().map_or(esc(v), |x| {
-                if x.fract() == 0.0 {
-                    format!("{x}")
-                } else {
-                    format!("{x:.3}")
-                }
-            });
-            let _ = write!(html, "<td>{v}</td>");
+            let v = v.parse::<f64>().map_or(esc(v), |x| html::num(x, 3));
+            let _ = write!(page, "<td>{v}</td>");
         }
-        html.push_str("</tr>");
+        page.push_str("</tr>");
     }
-    html.push_str("</table></body></html>\n");
+    page.push_str("</table>");
+    page.push_str(html::END);
     let p = dir.join("report.html");
-    std::fs::write(&p, html).map_err(|e| fail(&e))
+    std::fs::write(&p, page).map_err(|e| fail(&e))
 }
 
 #[cfg(test)]

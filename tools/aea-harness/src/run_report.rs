@@ -293,15 +293,35 @@ fn cell(v: &Value) -> String {
                     }
                 }
             }
-            let rows: Vec<Vec<String>> = a
+            let at = |x: &Value, c: &str| x.get(c).map_or("-".into(), cell);
+            if cols.len() <= 8 {
+                let rows: Vec<Vec<String>> = a
+                    .iter()
+                    .map(|x| cols.iter().map(|c| at(x, c)).collect())
+                    .collect();
+                return html::table(&cols, &rows);
+            }
+            // Many fields (each loop's figures): one column per entry, one row per field.
+            let names: Vec<String> = a
                 .iter()
-                .map(|x| {
-                    cols.iter()
-                        .map(|c| x.get(*c).map_or("-".into(), cell))
-                        .collect()
+                .enumerate()
+                .map(|(i, x)| {
+                    x.get("name")
+                        .and_then(Value::as_str)
+                        .map_or(i.to_string(), str::to_string)
                 })
                 .collect();
-            html::table(&cols, &rows)
+            let mut header = vec!["field"];
+            header.extend(names.iter().map(String::as_str));
+            let rows: Vec<Vec<String>> = cols
+                .iter()
+                .map(|c| {
+                    let mut r = vec![format!("<code>{}</code>", esc(c))];
+                    r.extend(a.iter().map(|x| at(x, c)));
+                    r
+                })
+                .collect();
+            html::table(&header, &rows)
         }
         Value::Object(_) if is_dist(v) => dist(v),
         Value::Object(m) => m

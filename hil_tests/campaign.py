@@ -23,7 +23,8 @@ receiver refuses of the same frames on the recorded bus (`e2e.Receiver`), and ch
 that the card followed only the frames such a receiver accepts.
 
 `campaign(rig, cases)` runs one table on one rig and returns (results, recorder check);
-`write_table` writes `hil_tests/artifacts/fault_campaign.md` (and `.json`); a failing
+`write_table` writes `hil_tests/artifacts/fault_campaign.md` (and `.json`), and each rig's
+part as `fault_campaign.json` in its run directory (`aea report` shows it there); a failing
 case leaves its candump slice `hil_tests/artifacts/<case>.log`.
 """
 
@@ -34,6 +35,7 @@ import pathlib
 import random
 import signal
 import socket
+import subprocess
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -966,6 +968,7 @@ def campaign(rig: Rig, cases, baseline_s: float = 2.0,
     finally:
         rec = rig.stop()
         rec["plant_json"] = _plant_json(rig.out)
+        rec["run_dir"] = str(getattr(getattr(rig, "run", None), "out", rig.out))  # see write_table
     for r in results:
         if not r.passed and r.injected is not None:
             candump_slice(rig.out / "can.log", rig.t0 + r.injected - 0.5, (r.end or rig.now()) + 0.5,
@@ -982,7 +985,11 @@ def _plant_json(out):
 
 
 def write_table(all_results: dict[str, tuple[list[Result], dict]], stem: str = "fault_campaign",
-                title: str = "Fault campaign", notes: list[str] | None = None):
+                title: str = "Fault campaign", notes: list[str] | None = None, aea_bin=None):
+    """The table of every run, `ARTIFACTS/<stem>.md` and `.json`; and each run's own part,
+    `fault_campaign.json` in its run directory (`rec["run_dir"]`), which makes that
+    directory a campaign directory for `aea report` (run here when `aea_bin` is given, so
+    its `report.html` has the campaign's table)."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     lines = [f"# {title}", "",
              "Times in s since the run's start (wall clock, real time). detect ms: from the injection "
@@ -1020,3 +1027,10 @@ def write_table(all_results: dict[str, tuple[list[Result], dict]], stem: str = "
         js[run] = {"recorder": rec, "cases": [r.__dict__ for r in results]}
     (ARTIFACTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     (ARTIFACTS / f"{stem}.json").write_text(json.dumps(js, indent=1, default=str))
+    for run, part in js.items():
+        run_dir = part["recorder"].get("run_dir")
+        if run_dir and pathlib.Path(run_dir).is_dir():
+            (pathlib.Path(run_dir) / "fault_campaign.json").write_text(
+                json.dumps({run: part}, indent=1, default=str))
+            if aea_bin is not None:
+                subprocess.run([str(aea_bin), "report", run_dir], check=True, capture_output=True, timeout=120)

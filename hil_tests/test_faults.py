@@ -34,7 +34,7 @@ def _run(name, aea_bin, tmp_path_factory, cases):
         out = tmp_path_factory.mktemp(name)
         rig = Rig(aea_bin, out, until_s=150.0 + SIM_S)
         _RESULTS[name] = campaign.campaign(rig, cases)
-        campaign.write_table(_RESULTS)
+        campaign.write_table(_RESULTS, aea_bin=aea_bin)
     return _RESULTS[name]
 
 

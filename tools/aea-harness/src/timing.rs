@@ -77,9 +77,13 @@ impl<'a> RtReports<'a> {
         if let Some(c) = ct {
             late.push(dist("cyclictest, same run", &c.hist, 2000.0));
         }
+        let sched = match self.plant.figures.setup.priority {
+            Some(prio) if self.plant.figures.setup.fifo => format!("SCHED_FIFO {prio}"),
+            _ => "normal scheduler".to_string(),
+        };
         let panels = [
             TimingPanel {
-                title: "Wake-up lateness (1 ms frames, SCHED_FIFO)".into(),
+                title: format!("Wake-up lateness (1 ms frames, plant loop under {sched})"),
                 x_max_us: 2000.0,
                 series: late,
             },

@@ -121,5 +121,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     if let Some(t) = &summary.timing {
         aea_harness::timing::print(t);
     }
+    println!(
+        "aea run: report {}",
+        out.join(aea_harness::run_report::REPORT_FILE).display()
+    );
     Ok(())
 }

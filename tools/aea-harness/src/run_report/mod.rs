@@ -20,11 +20,16 @@ use crate::HarnessError;
 use crate::html::{self, esc, num};
 use crate::report::{EmsReport, PlantReport, read_json};
 use crate::summary::Summary;
-use serde::Deserialize;
 use serde_json::Value;
-use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
+
+mod campaign;
+mod tables;
+
+use campaign::campaign_html;
+pub use campaign::{Campaign, CampaignCase, CampaignRun};
+use tables::{section, undocumented};
 
 /// The page, in the run directory unless `--out` says otherwise.
 pub const REPORT_FILE: &str = "report.html";
@@ -36,7 +41,7 @@ pub const CYCLICTEST_FILE: &str = "cyclictest.json";
 pub const CAMPAIGN_FILE: &str = "fault_campaign.json";
 
 /// The table of `docs/summary.md`, compiled in.
-const SUMMARY_DOC: &str = include_str!("../../../docs/summary.md");
+const SUMMARY_DOC: &str = include_str!("../../../../docs/summary.md");
 
 /// One row of `docs/summary.md`'s table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -131,43 +136,6 @@ pub fn read_summary(path: &Path) -> Result<(Summary, Value), HarnessError> {
     Ok((s, v))
 }
 
-/// One case of a fault campaign, as `hil_tests/campaign.py` writes it (`Result`).
-#[derive(Debug, Clone, Deserialize)]
-pub struct CampaignCase {
-    /// The case's name.
-    pub name: String,
-    /// The fault, in words.
-    pub what: String,
-    /// Injected at, s since the rig's start.
-    pub injected: Option<f64>,
-    /// Detected at, s.
-    pub detected: Option<f64>,
-    /// Recovered at, s.
-    pub recovered: Option<f64>,
-    /// What detects it.
-    pub detect_by: String,
-    /// The case passed.
-    pub passed: bool,
-    /// Why not.
-    pub errors: Vec<String>,
-    /// The fault ended at, s.
-    pub fault_end: Option<f64>,
-    /// What the mechanism checks measured.
-    pub notes: Vec<String>,
-}
-
-/// One rig's run of a campaign: the recorder check and the cases.
-#[derive(Debug, Clone, Deserialize)]
-pub struct CampaignRun {
-    /// The recorder check (opaque counts).
-    pub recorder: serde_json::Map<String, Value>,
-    /// The cases, baseline first.
-    pub cases: Vec<CampaignCase>,
-}
-
-/// `fault_campaign.json`: the runs by name.
-pub type Campaign = BTreeMap<String, CampaignRun>;
-
 fn bad_input(e: HarnessError) -> HarnessError {
     HarnessError::bad_input(e)
 }
@@ -246,299 +214,6 @@ pub fn write(dir: &Path, out: Option<&Path>) -> Result<PathBuf, HarnessError> {
     Ok(path)
 }
 
-/// The value at a dotted path (no `[]`).
-fn lookup<'a>(v: &'a Value, key: &str) -> Option<&'a Value> {
-    key.split('.').try_fold(v, |v, k| v.get(k))
-}
-
-fn dist(v: &Value) -> String {
-    let f = |k: &str| {
-        v.get(k)
-            .and_then(Value::as_f64)
-            .map_or("-".into(), |x| num(x, 1))
-    };
-    format!(
-        "p50 {} / p99 {} / p99.9 {} / p99.99 {} / max {} ({} samples)",
-        f("p50"),
-        f("p99"),
-        f("p999"),
-        f("p9999"),
-        f("max"),
-        v.get("count").map_or("-".into(), Value::to_string)
-    )
-}
-
-fn is_dist(v: &Value) -> bool {
-    v.get("p99").is_some() && v.get("count").is_some()
-}
-
-/// A value as a cell: numbers rounded, distributions on one line, opaque objects as their
-/// fields, lists of objects as a table.
-fn cell(v: &Value) -> String {
-    match v {
-        Value::Null => "n/a".into(),
-        Value::Bool(b) => b.to_string(),
-        Value::Number(n) => n.as_f64().map_or(n.to_string(), |x| num(x, 3)),
-        Value::String(s) => esc(s),
-        Value::Array(a) if a.iter().all(|x| !x.is_object()) => {
-            let items: Vec<String> = a.iter().map(cell).collect();
-            format!("[{}]", items.join(", "))
-        }
-        Value::Array(a) => {
-            let mut cols: Vec<&str> = Vec::new();
-            for x in a.iter().filter_map(Value::as_object) {
-                for (k, x) in x {
-                    if !x.is_array() && !cols.contains(&k.as_str()) {
-                        cols.push(k);
-                    }
-                }
-            }
-            let at = |x: &Value, c: &str| x.get(c).map_or("-".into(), cell);
-            if cols.len() <= 8 {
-                let rows: Vec<Vec<String>> = a
-                    .iter()
-                    .map(|x| cols.iter().map(|c| at(x, c)).collect())
-                    .collect();
-                return html::table(&cols, &rows);
-            }
-            // Many fields (each loop's figures): one column per entry, one row per field.
-            let names: Vec<String> = a
-                .iter()
-                .enumerate()
-                .map(|(i, x)| {
-                    x.get("name")
-                        .and_then(Value::as_str)
-                        .map_or(i.to_string(), str::to_string)
-                })
-                .collect();
-            let mut header = vec!["field"];
-            header.extend(names.iter().map(String::as_str));
-            let rows: Vec<Vec<String>> = cols
-                .iter()
-                .map(|c| {
-                    let mut r = vec![format!("<code>{}</code>", esc(c))];
-                    r.extend(a.iter().map(|x| at(x, c)));
-                    r
-                })
-                .collect();
-            html::table(&header, &rows)
-        }
-        Value::Object(_) if is_dist(v) => dist(v),
-        Value::Object(m) => m
-            .iter()
-            .map(|(k, x)| format!("{}: {}", esc(k), cell(x)))
-            .collect::<Vec<_>>()
-            .join("<br>"),
-    }
-}
-
-/// The rows of one section: every documented key under `prefixes` that the summary has
-/// (a child of a `null` object is not there), in the document's order.
-fn section(v: &Value, docs: &[KeyDoc], keep: impl Fn(&str) -> bool) -> String {
-    let mut t = String::from(
-        "<table><tr><th class=\"l\">key</th><th>value</th><th class=\"l\">unit</th><th class=\"l\">definition</th></tr>",
-    );
-    for d in docs.iter().filter(|d| keep(d.key) && !d.key.contains("[]")) {
-        let Some(x) = lookup(v, d.key) else {
-            continue;
-        };
-        let opaque = d.definition.contains("opaque");
-        // A table (a list of objects, an opaque object) goes on a row of its own, full width.
-        let (value, below) = match x {
-            Value::Object(_) if !opaque && !is_dist(x) => (String::new(), None),
-            Value::Array(a) if a.iter().any(Value::is_object) => {
-                (format!("{} entries", a.len()), Some(list(d.key, a, docs)))
-            }
-            Value::Array(a)
-                if a.is_empty()
-                    && docs
-                        .iter()
-                        .any(|f| f.key.starts_with(&format!("{}[].", d.key))) =>
-            {
-                ("none".into(), None)
-            }
-            Value::Object(_) if opaque => ("see below".into(), Some(cell(x))),
-            _ => (cell(x), None),
-        };
-        let class = if matches!(x, Value::Object(_)) && value.is_empty() {
-            " class=\"obj\""
-        } else {
-            ""
-        };
-        let _ = write!(
-            t,
-            "<tr{class} data-key=\"{k}\" data-unit=\"{u}\"><td class=\"l\"><code>{k}</code></td><td>{value}</td><td class=\"u\">{u}</td><td class=\"def\">{def}</td></tr>",
-            k = esc(d.key),
-            u = esc(d.unit),
-            def = md(d.definition)
-        );
-        if let Some(b) = below {
-            let _ = write!(t, "<tr><td class=\"l\" colspan=\"4\">{b}</td></tr>");
-        }
-    }
-    t.push_str("</table>");
-    t
-}
-
-/// Markdown's `code` spans as HTML, the rest escaped.
-fn md(s: &str) -> String {
-    esc(s)
-        .split('`')
-        .enumerate()
-        .map(|(i, part)| {
-            if i % 2 == 1 {
-                format!("<code>{part}</code>")
-            } else {
-                part.to_string()
-            }
-        })
-        .collect()
-}
-
-/// A list key's value: a table whose columns are its documented `key[].field`s (each
-/// with its unit), or a plain list.
-fn list(key: &str, a: &[Value], docs: &[KeyDoc]) -> String {
-    let prefix = format!("{key}[].");
-    let fields: Vec<&KeyDoc> = docs.iter().filter(|d| d.key.starts_with(&prefix)).collect();
-    if fields.is_empty() {
-        return cell(&Value::Array(a.to_vec()));
-    }
-    let mut t = String::from("<table><tr>");
-    for f in &fields {
-        let _ = write!(
-            t,
-            "<th data-key=\"{k}\" data-unit=\"{u}\" title=\"{k}\">{n} [{u}]</th>",
-            k = esc(f.key),
-            u = esc(f.unit),
-            n = esc(&f.key[prefix.len()..])
-        );
-    }
-    t.push_str("</tr>");
-    for x in a {
-        t.push_str("<tr>");
-        for f in &fields {
-            let _ = write!(
-                t,
-                "<td>{}</td>",
-                x.get(&f.key[prefix.len()..]).map_or("-".into(), cell)
-            );
-        }
-        t.push_str("</tr>");
-    }
-    t.push_str("</table>");
-    t
-}
-
-/// Every key path of the summary that `docs/summary.md` does not list (shown apart, so a
-/// key the document lacks is seen, not dropped).
-fn undocumented(v: &Value, docs: &[KeyDoc]) -> Vec<(String, String)> {
-    fn walk(v: &Value, p: &str, known: &BTreeSet<&str>, out: &mut Vec<(String, String)>) {
-        match v {
-            Value::Object(m) if !is_dist(v) => {
-                for (k, x) in m {
-                    let q = if p.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{p}.{k}")
-                    };
-                    if !known.contains(q.as_str()) {
-                        out.push((q.clone(), cell(x)));
-                    } else if !known.contains(format!("{q}#opaque").as_str()) {
-                        walk(x, &q, known, out);
-                    }
-                }
-            }
-            Value::Array(a) => {
-                for x in a.iter().filter(|x| x.is_object()).take(1) {
-                    walk(x, &format!("{p}[]"), known, out);
-                }
-            }
-            _ => {}
-        }
-    }
-    let opaque: Vec<String> = docs
-        .iter()
-        .filter(|d| d.definition.contains("opaque") || d.unit == "distribution")
-        .map(|d| format!("{}#opaque", d.key))
-        .collect();
-    let known: BTreeSet<&str> = docs
-        .iter()
-        .map(|d| d.key)
-        .chain(opaque.iter().map(String::as_str))
-        .collect();
-    let mut out = Vec::new();
-    walk(v, "", &known, &mut out);
-    out
-}
-
-fn campaign_html(c: &Campaign) -> String {
-    let mut h = String::new();
-    let f = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.3}"));
-    let ms = |a: Option<f64>, b: Option<f64>| match (a, b) {
-        (Some(a), Some(b)) => format!("{:.0}", 1000.0 * (b - a)),
-        _ => "-".into(),
-    };
-    for (run, r) in c {
-        let passed = r.cases.iter().filter(|c| c.passed).count();
-        let _ = write!(
-            h,
-            "<h3>{}</h3><p data-campaign-run=\"{}\">{passed} of {} cases passed. Times in s since the rig's start (wall clock); detect ms: injection to detection; fault ms: how long the fault lasted; recover ms: the fault's end to the recovery.</p><p>recorder: {}</p>",
-            esc(run),
-            esc(run),
-            r.cases.len(),
-            cell(&Value::Object(r.recorder.clone())).replace("<br>", "; ")
-        );
-        let rows: Vec<Vec<String>> = r
-            .cases
-            .iter()
-            .map(|c| {
-                let verdict = if c.passed {
-                    "<span class=\"pass\">PASS</span>".to_string()
-                } else {
-                    format!(
-                        "<span class=\"fail\">FAIL</span>: {}",
-                        esc(&c.errors.join("; "))
-                    )
-                };
-                vec![
-                    format!("<code>{}</code>", esc(&c.name)),
-                    esc(&c.what),
-                    f(c.injected),
-                    f(c.detected),
-                    f(c.recovered),
-                    ms(c.injected, c.detected),
-                    ms(c.injected, c.fault_end),
-                    ms(c.fault_end, c.recovered),
-                    esc(&c.detect_by),
-                    if c.notes.is_empty() {
-                        "-".into()
-                    } else {
-                        esc(&c.notes.join("; "))
-                    },
-                    verdict,
-                ]
-            })
-            .collect();
-        h.push_str(&html::table(
-            &[
-                "case",
-                "fault",
-                "injected at",
-                "detected at",
-                "recovered at",
-                "detect ms",
-                "fault ms",
-                "recover ms",
-                "detected by",
-                "seen",
-                "pass",
-            ],
-            &rows,
-        ));
-    }
-    h
-}
-
 fn render(
     dir: &Path,
     s: &Summary,
@@ -575,6 +250,23 @@ fn render(
         ct = f.cabin_temp_max_dev_from_ref_c,
         cp = f.cabin_pressure_max_dev_from_ref_mbar,
     );
+    if let Some(t) = &s.timing {
+        let ct = t.cyclictest_us.map_or(String::new(), |d| {
+            format!(" (cyclictest of the same run: p99 {:.0} us)", d.p99_us)
+        });
+        let _ = write!(
+            p,
+            "<p><b>Real time</b>: {} frames of both loops, {} compute overruns (over the {} us budget), {} deadline overruns caused by the OS; wake-up lateness p99 {:.0} us, max {:.0} us{ct}; compute p99 {:.0} us (CPU time).</p>",
+            t.frames,
+            t.overruns_compute,
+            t.compute_budget_us
+                .map_or("per-loop".into(), |b| b.to_string()),
+            t.overruns_late_wakeup,
+            t.wakeup_lateness_us.p99_us,
+            t.wakeup_lateness_us.max_us,
+            t.compute_us.p99_us,
+        );
+    }
     if let Some(c) = campaign {
         let (n, ok) = c.values().fold((0, 0), |(n, ok), r| {
             (

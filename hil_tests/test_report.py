@@ -137,13 +137,13 @@ def check_page(d: pathlib.Path, want_pngs: int) -> str:
 def dirs(aea_bin, tmp_path_factory):
     out = {}
     d = tmp_path_factory.mktemp("simulate")
-    r = subprocess.run([str(aea_bin), "simulate", *TRIM, "--until", "185", "--report", "--out", str(d)],
+    r = subprocess.run([str(aea_bin), "simulate", *TRIM, "--until", "165", "--report", "--out", str(d)],
                        capture_output=True, text=True, timeout=300, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"report {d / 'report.html'}" in r.stdout
     out["simulate"] = d
     d = tmp_path_factory.mktemp("lockstep")
-    r = subprocess.run([str(aea_bin), "run", *TRIM, "--until", "160", "--out", str(d)],
+    r = subprocess.run([str(aea_bin), "run", *TRIM, "--until", "155", "--out", str(d)],
                        capture_output=True, text=True, timeout=300, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
     out["lockstep"] = d

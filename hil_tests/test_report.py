@@ -2,7 +2,8 @@
 
 On a simulate directory (`aea simulate --report`), a lock-step and a short real-time run
 (`aea run` writes its report at the end), and a fault campaign directory (a real-time run
-with the `fault_campaign.json` that `campaign.write_table` leaves in it): the page is one
+with the `fault_campaign.json` that `campaign.write_table` leaves in it; these two are
+marked `realtime`): the page is one
 file, refers to nothing outside itself (no http:, every src= a data: URI), shows every
 key of that summary.json with the unit docs/summary.md gives it, and every picture
 decodes as a PNG (checked here with the standard library: chunk CRCs, zlib, scanline
@@ -147,12 +148,17 @@ def dirs(aea_bin, tmp_path_factory):
                        capture_output=True, text=True, timeout=300, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
     out["lockstep"] = d
+    return out
+
+
+@pytest.fixture(scope="module")
+def rt_dir(aea_bin, tmp_path_factory):
+    """3 s of real time under the normal scheduler (the report, not the timing, is tested)."""
     d = tmp_path_factory.mktemp("realtime")
     r = subprocess.run([str(aea_bin), "run", "--mode", "realtime", *TRIM, "--until", "153", "--rt-priority", "0",
                         "--out", str(d)], capture_output=True, text=True, timeout=300, cwd=REPO)
     assert r.returncode == 0, r.stderr[-2000:]
-    out["realtime"] = d
-    return out
+    return d
 
 
 def test_simulate_report(dirs, aea_bin):
@@ -170,21 +176,23 @@ def test_lockstep_run_writes_its_report(dirs):
     check_page(dirs["lockstep"], want_pngs=2)
 
 
-def test_realtime_run_report_has_timing(dirs):
-    d = dirs["realtime"]
+@pytest.mark.realtime
+def test_realtime_run_report_has_timing(rt_dir):
+    d = rt_dir
     page = check_page(d, want_pngs=3)
     assert (d / "timing.png").stat().st_size > 10_000
     t = json.loads((d / "summary.json").read_text())["timing"]
     assert f"<td>{t['frames']}</td>" in page  # timing.frames as the summary has it
 
 
-def test_campaign_directory_report(dirs, aea_bin, tmp_path):
+@pytest.mark.realtime
+def test_campaign_directory_report(rt_dir, aea_bin, tmp_path):
     """A campaign directory as campaign.write_table leaves it: a real-time run's directory
     with its part of the table; the report shows the table and the pass count."""
     import shutil
 
     d = tmp_path / "campaign_rig"
-    shutil.copytree(dirs["realtime"], d)
+    shutil.copytree(rt_dir, d)
     (d / "report.html").unlink()
     rec = {"codes": {"run": 0}, "node_exits": [], "hub_frames": 10, "can_log_lines": 10, "recorded": 10,
            "tap_drops": 0, "client_drops": 0, "faults": {}, "run_dir": str(d)}

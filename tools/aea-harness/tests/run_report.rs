@@ -151,7 +151,14 @@ fn a_campaign_directory_gets_its_table_and_bad_input_is_named() {
     let campaign = serde_json::json!({"run_a": {"recorder": {"can_log_lines": 10, "hub_frames": 10},
         "cases": [case("baseline", true, &[]), case("gen_fail", false, &["not detected"])]}});
     std::fs::write(dir.join(CAMPAIGN_FILE), campaign.to_string()).unwrap();
-    let page = std::fs::read_to_string(run_report::write(&dir, None).unwrap()).unwrap();
+    // --out: the page elsewhere, the plots in the run directory
+    let elsewhere = dir.join("elsewhere.html");
+    assert_eq!(
+        run_report::write(&dir, Some(&elsewhere)).unwrap(),
+        elsewhere
+    );
+    assert!(!dir.join("report.html").exists() && dir.join("power.png").exists());
+    let page = std::fs::read_to_string(&elsewhere).unwrap();
     assert!(page.contains("<b>Fault campaign: 1 of 2 cases passed</b>"));
     assert!(page.contains("<code>gen_fail</code>") && page.contains("FAIL</span>: not detected"));
     // detect ms and recover ms of the case, from its times

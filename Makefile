@@ -27,7 +27,7 @@ deps:
 
 ## The Python virtual environment of the pytest suite, from PyPI.
 venv: $(VENV)/.installed
-$(VENV)/.installed: hil_tests/requirements.txt python/pyproject.toml
+$(VENV)/.installed: hil_tests/requirements.txt python/pyproject.toml $(wildcard python/aea_hil/*.py) can_dbc/aea.dbc
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r hil_tests/requirements.txt

@@ -38,8 +38,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-import contract as k
-from contract import CAB, ESS, ID, IPS, AckStatus, Applier, Channel, FaultKind
+from aea_hil import contract as k
+from aea_hil.contract import CAB, ESS, ID, IPS, AckStatus, Applier, Channel, FaultKind
 from e2e import COUNTER_MODULO, USABLE, Receiver, counter_of, e2e_protect
 from faultrig import Rig, candump_slice
 

@@ -6,10 +6,14 @@ import subprocess
 
 import pytest
 
-from contract import DBC_PATH
-
 REPO = pathlib.Path(__file__).resolve().parent.parent
-DBC = DBC_PATH  # the contract, as contract.py loads it
+# The contract of this checkout, not the copy installed with aea_hil (which is the same file
+# unless the venv is older than can_dbc/aea.dbc): set before aea_hil.contract is imported.
+os.environ.setdefault("AEA_DBC", str(REPO / "can_dbc" / "aea.dbc"))
+
+from aea_hil.contract import DBC_PATH  # noqa: E402
+
+DBC = DBC_PATH  # the contract, as aea_hil.contract loads it
 TARGET_DIR = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
 if not TARGET_DIR.is_absolute():
     TARGET_DIR = REPO / TARGET_DIR

@@ -1,6 +1,6 @@
 """The rig as a test engineer drives it for fault insertion: hub, EMS and plant as separate
-real-time processes started by `aea run --mode realtime` (`rigrun.AeaRun`: its launch
-arguments are the only ones; node faults go to the pids of its rig.json, restarts through
+real-time processes started by `aea run --mode realtime` (`aea_hil.process.AeaRun`: its
+launch arguments are the only ones; node faults go to the pids of its rig.json, restarts through
 `restart NAME` on its stdin), a python-can monitor recording every frame of the bus, and a
 python-can sender for the fault-insertion
 frames of `aea.dbc` (`TEST_FaultCmd`, answered by `FIU_FaultAck`; ids and value tables
@@ -41,11 +41,13 @@ import time
 
 import can
 
-import contract
-from contract import FaultKind
+from aea_hil import contract
+from aea_hil.contract import FaultKind
 from e2e import e2e_ok
-from rigrun import AeaRun, RigRunError
+from aea_hil.process import AeaRun, RigRunError
 
+
+SCENARIO = pathlib.Path(__file__).resolve().parent.parent / "scenarios" / "paper.toml"
 
 # A filter no frame of the rig matches (an extended id nobody sends): a socket that only sends.
 _NOTHING = [{"can_id": 0x1FFFFFFF, "can_mask": 0x1FFFFFFF, "extended": True}]
@@ -160,7 +162,9 @@ class Rig:
 
     # --- processes -------------------------------------------------------------
     def _aea_run(self, out: pathlib.Path, can_url: str | None = None) -> AeaRun:
-        return AeaRun(self.aea, out, self.until_s, self.bitrate, self.rt_priority, self.cpus, can=can_url)
+        return AeaRun(self.aea, out, scenario=SCENARIO, mode="realtime", until_s=self.until_s, init="trim",
+                      keep_going=True, can=can_url, bitrate=None if can_url else self.bitrate,
+                      rt_priority=self.rt_priority, cpus=self.cpus)
 
     def start(self):
         """`aea run` starts hub, EMS and plant; the monitor and the sender join its bus."""

@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 import campaign
-import contract as k
-from contract import IPS
+from aea_hil import contract as k
+from aea_hil.contract import IPS
 from e2e import e2e_protect
 from faultrig import Rig
 

@@ -28,7 +28,7 @@ import os
 import pytest
 
 import campaign
-from contract import ID
+from aea_hil.contract import ID
 from faultrig import Rig
 
 IFACE = os.environ.get("AEA_CAN_SOCKETCAN")

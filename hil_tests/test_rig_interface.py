@@ -12,7 +12,7 @@ import time
 import can
 import pytest
 
-from contract import ID
+from aea_hil.contract import ID
 
 
 def free_port() -> int:

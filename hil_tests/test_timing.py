@@ -29,7 +29,7 @@ import can
 import pytest
 
 from conftest import REPO, TARGET_DIR
-from contract import ID
+from aea_hil.contract import ID
 
 FRAME_US = 1000.0
 # The bounds, explicit and fixed (none scaled by what the run itself measured).

@@ -67,6 +67,15 @@ fn lockstep_err(e: aea_shm::LockstepError) -> CliError {
     CliError::Failed(anyhow::anyhow!("lock-step: {e}"))
 }
 
+/// A lock-step wait cut short by the signal of a stop (SIGTERM from `aea run`'s `stop`, or
+/// SIGINT): the run ends there, as a real-time one does, instead of failing.
+fn stopped_by_signal(e: &aea_shm::LockstepError) -> bool {
+    matches!(
+        e,
+        aea_shm::LockstepError::Receive(aea_shm::ReceiveError::Interrupted { .. })
+    ) && crate::cmd::node::stop_requested()
+}
+
 /// The analog sample of frame `k`.
 pub fn analog_sample(k: u64, m: &plant_emulator::ports::Measurements) -> AnalogSample {
     let mut s = AnalogSample::zeroed(k, k * 1_000_000);
@@ -163,10 +172,10 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let mut rt_loop = rt_setup.as_ref().map(|s| args.rt.periodic("plant", s));
     let wall = Instant::now();
     let first_frame = plant.frame();
-    if !lockstep {
-        // Test equipment stopping a real-time rig early still gets plant.json.
-        crate::cmd::node::install_stop_handler();
-    }
+    // Test equipment stopping a rig early (`stop` on aea run's stdin, SIGTERM) still gets
+    // plant.json, in real time and in lock-step (where the leader's shutdown then ends the
+    // EMS on its last tick).
+    crate::cmd::node::install_stop_handler();
     while plant.frame() < end_frame && !crate::cmd::node::stop_requested() {
         let k = plant.frame();
         let m = *plant.measurements();
@@ -189,7 +198,12 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                 l.begin_step(k * 1_000_000, peer_timeout)
                     .map_err(lockstep_err)?;
                 send_all(bus.as_mut(), &out)?;
-                l.end_step(peer_timeout).map_err(lockstep_err)?;
+                if let Err(e) = l.end_step(peer_timeout) {
+                    if stopped_by_signal(&e) {
+                        break; // test equipment's stop: the shutdown tick below ends the EMS
+                    }
+                    return Err(lockstep_err(e));
+                }
                 let expected = aea_rig::ems_ids_due(k);
                 let missing =
                     receive_expected(bus.as_mut(), &expected, Duration::from_millis(200), |f| {

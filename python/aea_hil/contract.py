@@ -1,10 +1,14 @@
 """The CAN contract as the Python side sees it: `can_dbc/aea.dbc`, loaded once with cantools.
 
+Which file: `$AEA_DBC` if set (hil_tests sets it to the checkout's `can_dbc/aea.dbc`), else
+the copy installed with this package (`aea_hil/aea.dbc`, a symbolic link to
+`can_dbc/aea.dbc` in the repository, copied as a file by `pip install ./python`).
+
 Every identifier, fault kind, acknowledgement status, applier, SSPC state and channel the
 tests use comes from here, read from the DBC by name, so that a change of the contract is
 one edit of `aea.dbc` and never a literal to hunt down in the tests:
 
-    >>> from contract import ID, FaultKind, AckStatus, Applier, SspcState, CAB
+    >>> from aea_hil.contract import ID, FaultKind, AckStatus, Applier, SspcState, CAB
     >>> hex(ID.TEST_FaultCmd), FaultKind.BUS_DROP.value, AckStatus.ACCEPTED.value
     ('0x7d0', 2, 0)
     >>> Applier.PLANT.value, SspcState.FAIL_CLOSED.value, CAB
@@ -23,12 +27,22 @@ cross-checked at import: the `LoadMeas_<Channel>` messages in identifier order, 
 from __future__ import annotations
 
 import enum
+import os
 import pathlib
 import re
 
 import cantools
 
-DBC_PATH = pathlib.Path(__file__).resolve().parent.parent / "can_dbc" / "aea.dbc"
+
+def dbc_path() -> pathlib.Path:
+    """The DBC this module reads: `$AEA_DBC`, else the copy installed with the package."""
+    env = os.environ.get("AEA_DBC")
+    return pathlib.Path(env) if env else pathlib.Path(__file__).resolve().parent / "aea.dbc"
+
+
+DBC_PATH = dbc_path()
+if not DBC_PATH.is_file():
+    raise FileNotFoundError(f"{DBC_PATH}: no such DBC (set AEA_DBC=/path/to/can_dbc/aea.dbc)")
 DB = cantools.database.load_file(str(DBC_PATH), strict=True)
 
 
@@ -205,3 +219,37 @@ for _m in DB.messages:
     for _card, _cc in CARD_CHANNELS.items():
         if _chans and _chans == _cc:
             CARD_COMMAND[_card] = _m.name
+
+
+# --- names a test engineer writes -------------------------------------------------------
+
+def fault_kind(name: str) -> FaultKind:
+    """The FaultKind of a fault named as aea.dbc's VAL_ table spells it, in any case
+    (`"gen_fail"`, `"GEN_FAIL"`); a name the DBC lacks raises `ContractError` listing the names."""
+    try:
+        return FaultKind[name.strip().upper()]
+    except KeyError:
+        known = ", ".join(k.name.lower() for k in FaultKind if k.name not in ("RESERVED", "CLEAR"))
+        raise ContractError(f"aea.dbc: TEST_FaultCmd.FaultKind has no fault {name!r}; expected one of: {known}") from None
+
+
+def fault_target(target: int | str) -> int:
+    """`TEST_FaultCmd.FaultTarget` of a target: a number as is, else a channel by its DBC name
+    in any case (`"Fcs"`, `"ips_zone1"`), `"gen_current"`, `"bus_voltage"` or `"all"` (255)."""
+    if isinstance(target, int):
+        return target
+    key = target.strip().replace("_", "").lower()
+    named = {c.lower(): i for i, c in enumerate(CHANNELS)}
+    named.update({"gencurrent": TARGET_GEN_CURRENT, "busvoltage": TARGET_BUS_VOLTAGE, "all": TARGET_ALL})
+    if key not in named:
+        raise ContractError(f"aea.dbc: no fault target {target!r}; expected a number, a channel "
+                            f"({', '.join(CHANNELS)}), gen_current, bus_voltage or all")
+    return named[key]
+
+
+def signal_path(spec: str):
+    """The (cantools message, signal) of `"Message.Signal"` (`"EMS_Status.DegradedGen"`)."""
+    msg_name, dot, sig_name = spec.partition(".")
+    if not dot or not msg_name or not sig_name:
+        raise ContractError(f"signal {spec!r}: expected MESSAGE.SIGNAL as in aea.dbc, e.g. EMS_Status.DegradedGen")
+    return message(msg_name), signal(msg_name, sig_name)

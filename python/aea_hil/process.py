@@ -1,22 +1,23 @@
-"""`aea run --mode realtime` as test equipment drives it: the one place that launches the
-rig's processes (hub, EMS, plant) for the fault campaign, through `aea run`'s
-test-equipment interface, so that the tests carry no second copy of their launch arguments:
+"""`aea run` as test equipment drives it: the one place that launches the rig's processes
+(hub, EMS, plant), through `aea run`'s test-equipment interface (`tools/aea-harness/src/rig.rs`):
 
-    aea run SCENARIO --mode realtime --listen 127.0.0.1:0 --keep-going --out DIR
-        --until S --init trim [--can socketcan:IFACE] --rt-priority N --ems-cpu C --plant-cpu C
-        --bitrate B --cyclictest off
+    aea run SCENARIO --mode lockstep|realtime --out DIR [--listen 127.0.0.1:0] [--keep-going]
+        [--until S] [--init trim] [--can URL] [--rt-priority N] [--ems-cpu C --plant-cpu C]
+        [--bitrate B] [--cyclictest off] [ARGS...]
 
 - stdout: `aea run: test equipment joins at socketcand://127.0.0.1:PORT/vcan0` (embedded
   hub only), then `aea run: rig ready` once hub, EMS and plant are up;
 - `DIR/rig.json`, written when ready and on every restart: the bus address, the shared
   memory name, and each process's pid, argv and log;
 - stdin, one command a line: `restart ems` / `restart plant` (answered by
-  `aea run: restarted NAME pid N`), `stop` (ends the run as SIGTERM does);
-- `--keep-going`: a node that dies does not end the run (its exits are listed in
-  summary.json `node_exits`).
+  `aea run: restarted NAME pid N`), `stop` (ends the run as SIGTERM does: children
+  stopped, every file written);
+- `--keep-going` (real time only): a node that dies does not end the run (its exits are
+  listed in summary.json `node_exits`).
 
 A node fault is done to the pid that rig.json names (SIGSTOP, SIGKILL, SIGTERM), then
-`restart NAME` brings it back.
+`restart NAME` brings it back. `aea_hil.Rig` is this plus the bus; the fault campaign of
+hil_tests uses this class directly.
 """
 
 from __future__ import annotations
@@ -31,11 +32,10 @@ import subprocess
 import threading
 import time
 
-REPO = pathlib.Path(__file__).resolve().parent.parent
-SCENARIO = REPO / "scenarios" / "paper.toml"
 JOINS = re.compile(r"^aea run: test equipment joins at (\S+)")
 READY = "aea run: rig ready"
 RESTARTED = re.compile(r"^aea run: restarted (\w+) pid (\d+)")
+MODES = ("lockstep", "realtime")
 
 
 class RigRunError(RuntimeError):
@@ -52,18 +52,44 @@ def _alive(pid: int) -> bool:
 
 
 class AeaRun:
-    def __init__(self, aea_bin, out: pathlib.Path, until_s: float, bitrate: int, rt_priority: int,
-                 cpus: tuple[int, int] | None, can: str | None = None, scenario: pathlib.Path = SCENARIO):
-        self.out = out
-        self.argv = [str(aea_bin), "run", str(scenario), "--mode", "realtime", "--keep-going", "--out", str(out),
-                     "--until", str(until_s), "--init", "trim", "--rt-priority", str(rt_priority),
-                     "--cyclictest", "off"]
+    """One `aea run` process. `scenario` None: aea run's own default (`scenarios/paper.toml`
+    relative to its working directory). `until_s`, `init`, `rt_priority`, `bitrate`: None
+    leaves aea run's default. `can` None: the embedded hub on `listen`. `args`: more options
+    of `aea run`, passed as they are."""
+
+    def __init__(self, aea_bin, out: pathlib.Path, scenario: pathlib.Path | str | None = None,
+                 mode: str = "realtime", until_s: float | None = None, init: str | None = "trim",
+                 keep_going: bool = False, listen: str = "127.0.0.1:0", can: str | None = None,
+                 bitrate: int | None = None, rt_priority: int | None = None,
+                 cpus: tuple[int, int] | None = None, cyclictest: bool = False, args: tuple = ()):
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+        self.out = pathlib.Path(out)
+        self.mode = mode
+        self.argv = [str(aea_bin), "run"]
+        if scenario is not None:
+            self.argv.append(str(scenario))
+        self.argv += ["--mode", mode, "--out", str(self.out)]
+        if until_s is not None:
+            self.argv += ["--until", str(until_s)]
+        if init is not None:
+            self.argv += ["--init", init]
+        if keep_going:
+            self.argv.append("--keep-going")
         if can is None:
-            self.argv += ["--listen", "127.0.0.1:0", "--bitrate", str(bitrate)]
+            self.argv += ["--listen", listen]
         else:
             self.argv += ["--can", can]
-        if cpus is not None:
-            self.argv += ["--ems-cpu", str(cpus[0]), "--plant-cpu", str(cpus[1])]
+        if bitrate is not None:
+            self.argv += ["--bitrate", str(bitrate)]
+        if mode == "realtime":
+            if rt_priority is not None:
+                self.argv += ["--rt-priority", str(rt_priority)]
+            if cpus is not None:
+                self.argv += ["--ems-cpu", str(cpus[0]), "--plant-cpu", str(cpus[1])]
+            if not cyclictest:
+                self.argv += ["--cyclictest", "off"]
+        self.argv += [str(a) for a in args]
         self.p: subprocess.Popen | None = None
         self.lines: queue.Queue[str] = queue.Queue()
         self.stdout: list[str] = []

@@ -115,3 +115,12 @@ def test_rig_errors_before_any_process(aea_bin, tmp_path):
     with pytest.raises(RigJoinError, match=r"rig\.json: No such file or directory \(is aea run running with --out "):
         Rig.join(tmp_path)
     assert aea_hil.Rig is Rig
+
+
+def test_the_fault_test_of_docs_testing_md_is_the_suites_and_ten_lines_or_fewer():
+    doc = (REPO / "docs" / "testing.md").read_text()
+    m = re.search(r"<!-- the file hil_tests/test_docs_example\.py -->\n```python\n(.*?)```\n", doc, re.S)
+    assert m, "docs/testing.md: the example block after its marker comment"
+    assert m.group(1) == (REPO / "hil_tests" / "test_docs_example.py").read_text()
+    lines = [line for line in m.group(1).splitlines() if line.strip()]
+    assert len(lines) <= 10, lines

@@ -6,6 +6,9 @@ import subprocess
 
 import pytest
 
+# The pytester fixture (test_aea_hil.py runs the aea_hil plugin in a pytest of its own).
+pytest_plugins = ["pytester"]
+
 REPO = pathlib.Path(__file__).resolve().parent.parent
 # The contract of this checkout, not the copy installed with aea_hil (which is the same file
 # unless the venv is older than can_dbc/aea.dbc): set before aea_hil.contract is imported.

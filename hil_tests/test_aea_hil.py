@@ -124,3 +124,56 @@ def test_the_fault_test_of_docs_testing_md_is_the_suites_and_ten_lines_or_fewer(
     assert m.group(1) == (REPO / "hil_tests" / "test_docs_example.py").read_text()
     lines = [line for line in m.group(1).splitlines() if line.strip()]
     assert len(lines) <= 10, lines
+
+
+# --- the pytest plugin, in a pytest of its own (pytester): what reaches aea_hil.Rig ---------
+
+PLUGIN_PROBE = """
+import pytest
+import aea_hil
+
+seen = {}
+
+class FakeRig:
+    def __init__(self, **kw):
+        seen.update(kw)
+    def __enter__(self):
+        return self
+    def __exit__(self, *exc):
+        return False
+
+@pytest.fixture(autouse=True)
+def _fake(monkeypatch):
+    monkeypatch.setattr(aea_hil, "Rig", FakeRig)
+
+@pytest.fixture
+def aea_bin():
+    return "/opt/aea"
+
+@pytest.mark.aea_rig(scenario="scen/s.toml", until_s=170, keep_going=True)
+def test_marker(rig):
+    assert seen["scenario"].name == "s.toml" and seen["scenario"].is_file()
+    assert (seen["mode"], seen["until_s"], seen["keep_going"], seen["rt_priority"], seen["aea"]) == \\
+        ("lockstep", 170, True, 0, "/opt/aea")
+    assert seen["out"].name == "run"
+
+@pytest.mark.aea_rig(scenario="scen/missing.toml")
+def test_missing_scenario(rig):
+    pass
+
+@pytest.mark.aea_rig("scen/s.toml")
+def test_positional(rig):
+    pass
+"""
+
+
+def test_the_plugin_passes_marker_and_options_to_the_rig(pytester):
+    pytester.mkdir("scen")
+    (pytester.path / "scen" / "s.toml").write_text("")
+    pytester.makepyfile(test_probe=PLUGIN_PROBE)
+    r = pytester.runpytest_inprocess("-p", "no:cacheprovider", "--aea-mode", "lockstep", "--aea-rt-priority", "0")
+    r.assert_outcomes(passed=1, errors=2)
+    text = r.stdout.str()
+    assert re.search(r"FileNotFoundError: aea_rig scenario scen/missing\.toml: not found from the working "
+                     r"directory nor from \S+ or its parents", text), text
+    assert "TypeError: aea_rig: keywords only (scenario=..., mode=...)" in text, text

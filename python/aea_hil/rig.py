@@ -26,6 +26,7 @@ import json
 import logging
 import os
 import pathlib
+import random
 import re
 import signal as _signal
 import tempfile
@@ -142,6 +143,10 @@ class Rig:
         rig = cls.__new__(cls)
         rig.run_dir, rig.mode, rig.process = run_dir, info.get("mode"), None
         rig._init_bus_state(info)
+        # The FIU keys active faults by FaultSeq (a command with the seq of an active fault
+        # replaces it): a joined client starts its numbering at a random place, so that its
+        # faults and those of the rig's owner seldom share a seq.
+        rig._seq = random.randrange(250)
         rig._connect(info.get("can_url"))
         return rig
 
@@ -338,7 +343,8 @@ class Rig:
         """Waits until a frame carries `signal` ("EMS_Status.DegradedGen") with `value`: a
         number (equal within half the signal's resolution), a name of the signal's value
         table ("SHEDDING"), a predicate of the number, or None for any non-zero value.
-        Frames count from `since` (default: the last `inject`, else the call). Raises
+        Frames count from `since` (default: the last `inject`, else the call), as the bus
+        carried them (no E2E check: a forged frame counts too). Raises
         `WaitForError` (an AssertionError) after `timeout_s`, with the last value seen."""
         msg, sig = contract.signal_path(signal)
         pred = _predicate(signal, sig, value)

@@ -3,6 +3,8 @@ manager starts `aea run` and stops it cleanly (every file kept), faults injected
 acknowledged and seen on the bus, a second client joins from the run directory, bad names
 fail with one clear message; in real time and in lock-step. Each rig runs a few seconds."""
 
+import importlib.resources
+import json
 import os
 import pathlib
 import re
@@ -39,16 +41,16 @@ def test_realtime_rig_injects_waits_joins_and_stops_cleanly(aea_bin, tmp_path):
         drop = rig.inject("bus_drop", duration_s=1.0, message="EPGS_Status")
         assert (drop.kind, drop.status, drop.applier) == (FaultKind.BUS_DROP, AckStatus.ACCEPTED, Applier.BUS)
         lost = rig.wait_for("EMS_Status.DegradedGen", timeout_s=1.0, value=1)
-        assert drop.t_sent < lost.t < drop.t_sent + 1.0
+        assert drop.t_sent_s < lost.t_s < drop.t_sent_s + 1.0
         assert lost.signals["EmsDegraded"] == 1
-        back = rig.wait_for("EMS_Status.DegradedGen", timeout_s=3.0, value=0, since=lost.t)
-        assert back.t > drop.t_sent + 1.0  # not before the fault's end
+        back = rig.wait_for("EMS_Status.DegradedGen", timeout_s=3.0, value=0, since_s=lost.t_s)
+        assert back.t_s > drop.t_sent_s + 1.0  # not before the fault's end
 
         # A plant fault: the generator trips (the plant acknowledges it).
         trip = rig.inject("GEN_FAIL", duration_s=0.5)
         assert trip.applier == Applier.PLANT
         s = rig.wait_for("EPGS_Status.GenTripped", timeout_s=1.0)
-        assert s.value == 1 and s.t >= trip.t_sent
+        assert s.value == 1 and s.t_s >= trip.t_sent_s
 
         # Bad names: one clear line, nothing sent.
         sent = len(rig.decoded("TEST_FaultCmd"))
@@ -103,8 +105,15 @@ def test_lockstep_rig_injects_a_plant_fault_and_stops_cleanly(aea_bin, tmp_path)
     # `stop` ended the lock-step run early and cleanly: the plant wrote its report.
     assert rig.exit_status == 0
     assert rig.summary()["mode"] == "lockstep"
-    assert (rig.run_dir / "plant.json").read_text().count('"stopped_early": true') == 1
+    assert json.loads((rig.run_dir / "plant.json").read_text())["stopped_early"] is True
     assert any(m.arbitration_id == frame_id("TEST_FaultCmd") for m in rig.can_log())
+
+
+def test_the_installed_package_carries_this_checkouts_dbc():
+    """`pip install ./python` copied can_dbc/aea.dbc into the package (not a dangling link);
+    a venv older than the DBC fails here (make venv reinstalls when aea.dbc changes)."""
+    installed = importlib.resources.files("aea_hil") / "aea.dbc"
+    assert installed.read_bytes() == (REPO / "can_dbc" / "aea.dbc").read_bytes()
 
 
 def test_rig_errors_before_any_process(aea_bin, tmp_path):

@@ -60,8 +60,8 @@ class Injection:
 
     seq: int
     kind: FaultKind
-    t_sent: float  # s, bus clock
-    t_ack: float | None  # s, bus clock; None if not waited for
+    t_sent_s: float  # bus clock
+    t_ack_s: float | None  # bus clock; None if not waited for
     status: AckStatus | None
     applier: Applier | None
 
@@ -71,7 +71,7 @@ class Sample:
     """The first frame that satisfied a `wait_for`: its stamp, the signal's value (raw
     number; the value table's name in `choice` where the DBC has one) and the whole frame."""
 
-    t: float  # s, bus clock
+    t_s: float  # bus clock
     value: float
     choice: str | None
     signals: dict
@@ -339,16 +339,16 @@ class Rig:
         return out
 
     def wait_for(self, signal: str, timeout_s: float = 1.0, value: Any = None, *,
-                 since: float | None = None) -> Sample:
+                 since_s: float | None = None) -> Sample:
         """Waits until a frame carries `signal` ("EMS_Status.DegradedGen") with `value`: a
         number (equal within half the signal's resolution), a name of the signal's value
         table ("SHEDDING"), a predicate of the number, or None for any non-zero value.
-        Frames count from `since` (default: the last `inject`, else the call), as the bus
+        Frames count from `since_s` (a bus time; default: the last `inject`, else the call), as the bus
         carried them (no E2E check: a forged frame counts too). Raises
         `WaitForError` (an AssertionError) after `timeout_s`, with the last value seen."""
         msg, sig = contract.signal_path(signal)
         pred = _predicate(signal, sig, value)
-        t_from = since if since is not None else (self._last_inject_t or time.time())
+        t_from = since_s if since_s is not None else (self._last_inject_t or time.time())
         seen: list = []
         pos = [0]
 

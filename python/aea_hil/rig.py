@@ -111,7 +111,7 @@ class Rig:
         self._init_bus_state({})
 
     def _init_bus_state(self, info: dict):
-        self.info = info
+        self._info = info
         self.frames: list[tuple[float, int, bytes]] = []  # (t, id, data) of every frame read
         self._times: list[float] = []
         self._new = threading.Condition()
@@ -154,7 +154,6 @@ class Rig:
         """Starts `aea run` (if this Rig owns it), waits for `rig ready`, joins the bus."""
         if self.process is not None and self.process.p is None:
             self.process.start(self.start_timeout_s)
-            self.info = self.process.info
             try:
                 self._connect(self.process.url)
             except BaseException:
@@ -169,9 +168,9 @@ class Rig:
                                f"(a kernel bus is joined with python-can's socketcan interface directly)")
         host, port, channel = m.group(1), int(m.group(2)), m.group(3)
         self.url = url
-        # Two clients, as on a bench: the monitor records every frame (its own sent ones
-        # included, which the hub does not echo back to their sender), the sender only sends
-        # (and reads, discarding, so that the hub never counts drops for it).
+        # Two clients, as on a bench: the monitor records every frame, those this Rig sends
+        # included; the sender only sends (and reads, discarding, so that the hub never counts
+        # drops for it).
         self._monitor = can.Bus(interface="socketcand", host=host, port=port, channel=channel)
         self._buses.append(self._monitor)
         self._sender = can.Bus(interface="socketcand", host=host, port=port, channel=channel)
@@ -230,6 +229,18 @@ class Rig:
         if exc_type is None and status not in (None, 0):
             raise RigRunError(f"aea run exited with {status}: {self.log_tail()}")
         return False
+
+    @property
+    def info(self) -> dict:
+        """rig.json as it is now: the owned run's (updated on every `restart`), or the joined
+        run's, read again (its owner may have restarted a node)."""
+        if self.process is not None:
+            return self.process.info
+        try:
+            self._info = json.loads((self.run_dir / "rig.json").read_text())
+        except (OSError, ValueError):
+            pass  # the last one read (the run is ending)
+        return self._info
 
     def alive(self) -> bool:
         """The run is going on (for a joined rig: its supervisor runs)."""

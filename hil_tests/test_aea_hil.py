@@ -123,6 +123,8 @@ def test_rig_errors_before_any_process(aea_bin, tmp_path):
         Rig(SCENARIO, mode="fast", aea=aea_bin)
     with pytest.raises(RigJoinError, match=r"rig\.json: No such file or directory \(is aea run running with --out "):
         Rig.join(tmp_path)
+    with pytest.raises(aea_hil.RigRunError, match=r"Rig\.inject: not on the bus \(use `with Rig\(\.\.\.\) as rig:`"):
+        Rig(SCENARIO, aea=aea_bin, out=tmp_path / "never").inject("gen_fail")
     assert aea_hil.Rig is Rig
 
 

@@ -275,6 +275,8 @@ class Rig:
         frames a bus fault acts on (a message name of aea.dbc, or a raw id); `param` as the
         DBC's comment of FaultParam says. Waits for the acknowledgement (`FIU_FaultAck`)
         and raises `InjectError` if none comes or the fault is refused."""
+        if not self._buses:
+            raise RigRunError("Rig.inject: not on the bus (use `with Rig(...) as rig:`, or rig.start())")
         kind = contract.fault_kind(fault)
         tgt = contract.fault_target(target)
         can_id = contract.frame_id(message) if isinstance(message, str) else int(message)

@@ -6,10 +6,17 @@ import subprocess
 
 import pytest
 
-from contract import DBC_PATH
+# The pytester fixture (test_aea_hil.py runs the aea_hil plugin in a pytest of its own).
+pytest_plugins = ["pytester"]
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-DBC = DBC_PATH  # the contract, as contract.py loads it
+# The contract of this checkout, not the copy installed with aea_hil (which is the same file
+# unless the venv is older than can_dbc/aea.dbc): set before aea_hil.contract is imported.
+os.environ.setdefault("AEA_DBC", str(REPO / "can_dbc" / "aea.dbc"))
+
+from aea_hil.contract import DBC_PATH  # noqa: E402
+
+DBC = DBC_PATH  # the contract, as aea_hil.contract loads it
 TARGET_DIR = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
 if not TARGET_DIR.is_absolute():
     TARGET_DIR = REPO / TARGET_DIR

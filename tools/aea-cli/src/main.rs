@@ -33,6 +33,8 @@ enum Command {
     /// A study: a grid and/or Latin hypercube over scenario keys, resumable, sharded
     /// (`--shard I/N`); `aea sweep merge DIR... --out DIR` joins shards.
     Sweep(cmd::sweep::Args),
+    /// A candump log (`can.log`) as Vector BLF or ASC: `aea convert can.log --to blf --out can.blf`.
+    Convert(cmd::convert::Args),
 }
 
 fn main() {
@@ -51,6 +53,7 @@ fn main() {
         Command::Plant(args) => cmd::plant::run(&args),
         Command::Ems(args) => cmd::ems::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
+        Command::Convert(args) => cmd::convert::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

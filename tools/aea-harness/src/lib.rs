@@ -9,6 +9,7 @@
 //! - [`supervisor`]: the rig's processes (spawn, ready line, reap, restart), `rig.json`.
 //! - [`recorder`]: the telemetry recorder (iceoryx2 -> trace rows) and the CAN log.
 //! - [`rig`]: `aea run`: hub, EMS and plant as processes, recorded, summarised.
+//! - [`mf4`]: `run.mf4` (trace and CAN bus for asammdf, CANape), `can.blf` / `can.asc`.
 //! - [`plots`]: `power.png`, `cabin.png` of a run; [`timing`]: the real-time figures and `timing.png`.
 //!
 //! ```no_run
@@ -21,6 +22,7 @@
 //! ```
 
 pub mod error;
+pub mod mf4;
 pub mod plots;
 pub mod recorder;
 pub mod report;

@@ -78,6 +78,8 @@ pub struct RigConfig {
     pub compute_budget_us: u64,
     /// Real time: both loops without their stall witness.
     pub no_stall_witness: bool,
+    /// `can.log` is always written; BLF or ASC also writes `can.blf` / `can.asc` from it.
+    pub can_log_format: aea_logfiles::LogFormat,
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -138,6 +140,9 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         "rig.json",
         "trace.csv",
         "can.log",
+        "can.blf",
+        "can.asc",
+        "run.mf4",
         "power.png",
         "cabin.png",
         "timing.png",
@@ -480,6 +485,12 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
     let trace_path = out.join("trace.csv");
     plant_emulator::record::trace::write_csv(&trace_path, &rows)
         .map_err(|e| HarnessError::failed(format!("{}: {e}", trace_path.display())))?;
+    // From the finished trace.csv rows and can.log: a failure loses nothing recorded.
+    let can_log = out.join("can.log");
+    crate::mf4::write_run_mf4_or_report("aea run", out, &rows, Some(&can_log), &info.channel);
+    if let Err(e) = crate::mf4::write_can_log_as(out, cfg.can_log_format) {
+        eprintln!("aea run: error: {e} (can.log is kept)");
+    }
     let plant: PlantReport = read_json(&out.join("plant.json"), "the plant's report")?;
     let hub: Option<HubReport> = match &client_report {
         None => Some(read_json(&out.join("hub.json"), "the hub's report")?),

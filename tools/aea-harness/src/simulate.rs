@@ -94,10 +94,14 @@ pub fn simulate_against(
     Ok(Simulated { summary, run })
 }
 
-/// Writes `summary.json` and `trace.csv` of a simulated run into `dir`.
+/// Writes `summary.json`, `trace.csv` and `run.mf4` (no CAN group: no bus) of a simulated
+/// run into `dir`. A `run.mf4` that cannot be written is one error line on stderr, the
+/// other files stay.
 pub fn write(dir: &Path, sim: &Simulated) -> Result<(), HarnessError> {
     crate::report::write_json(&dir.join("summary.json"), &sim.summary)?;
     let tp = dir.join("trace.csv");
     trace::write_csv(&tp, &sim.run.trace)
-        .map_err(|e| HarnessError::failed(format!("{}: cannot write: {e}", tp.display())))
+        .map_err(|e| HarnessError::failed(format!("{}: cannot write: {e}", tp.display())))?;
+    crate::mf4::write_run_mf4_or_report("aea simulate", dir, &sim.run.trace, None, "");
+    Ok(())
 }

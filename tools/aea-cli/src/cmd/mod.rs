@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod busload;
+pub mod convert;
 pub mod ems;
 pub mod hub;
 pub mod node;

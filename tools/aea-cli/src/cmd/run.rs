@@ -71,6 +71,10 @@ pub struct Args {
     /// Real time: run both loops without their stall witness (passed on).
     #[arg(long)]
     pub no_stall_witness: bool,
+    /// CAN log format: `can.log` (candump `-l`) is always written; `blf` or `asc` also
+    /// writes `can.blf` / `can.asc` from it when the run ends.
+    #[arg(long, value_enum, default_value_t = crate::cmd::convert::FormatArg::Candump)]
+    pub can_log_format: crate::cmd::convert::FormatArg,
 }
 
 /// Whether `aea run --mode realtime` measures the machine with cyclictest.
@@ -114,6 +118,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         keep_going: args.keep_going,
         compute_budget_us: args.compute_budget_us,
         no_stall_witness: args.no_stall_witness,
+        can_log_format: args.can_log_format.into(),
     };
     let summary = aea_harness::rig::run(&cfg)?;
     print!("aea run: ");

@@ -111,3 +111,47 @@ pub fn write_can_log_as(dir: &Path, format: LogFormat) -> Result<Option<PathBuf>
     })?;
     Ok(Some(out))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use plant_emulator::ports::{Commands, Measurements};
+
+    #[test]
+    fn run_mf4_from_rows_and_can_log_and_a_bad_log_writes_nothing() {
+        let dir = std::env::temp_dir().join(format!("aea-harness-mf4-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rows = vec![trace::row(&Measurements::default(), &Commands::default()); 3];
+        let log = dir.join("can.log");
+        std::fs::write(
+            &log,
+            "(150.000000) vcan0 020#0102\n(150.001000) vcan0 021#\n",
+        )
+        .unwrap();
+        let w = write_run_mf4(&dir, &rows, Some(&log), "vcan0").unwrap();
+        assert_eq!(
+            w,
+            Mf4Written {
+                records: 3,
+                frames: Some(2)
+            }
+        );
+        let bytes = std::fs::read(dir.join("run.mf4")).unwrap();
+        assert_eq!(&bytes[..12], b"MDF     4.10");
+        let dbc = DBC_TEXT.as_bytes();
+        assert!(
+            bytes.windows(dbc.len()).any(|x| x == dbc),
+            "the DBC is embedded"
+        );
+        std::fs::remove_file(dir.join("run.mf4")).unwrap();
+        std::fs::write(
+            &log,
+            "(150.000000) vcan0 020#0102\n(150.001000) vcan0 02#\n",
+        )
+        .unwrap();
+        let e = write_run_mf4(&dir, &rows, Some(&log), "vcan0").unwrap_err();
+        assert!(e.to_string().contains("can.log:2: id: expected"), "{e}");
+        assert!(!dir.join("run.mf4").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

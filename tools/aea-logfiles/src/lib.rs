@@ -116,6 +116,42 @@ pub fn convert(input: &Path, format: LogFormat, out: &Path) -> Result<usize, Con
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    fn any_frame() -> impl Strategy<Value = candump::LoggedFrame> {
+        (
+            any::<u64>(),
+            any::<bool>(),
+            any::<u32>(),
+            proptest::collection::vec(any::<u8>(), 0..=8),
+        )
+            .prop_map(|(t, extended, id, data)| {
+                let mut bytes = [0; 8];
+                bytes[..data.len()].copy_from_slice(&data);
+                candump::LoggedFrame {
+                    stamp_us: t % 4_000_000_000_000_000,
+                    id: if extended {
+                        id & 0x1FFF_FFFF
+                    } else {
+                        id & 0x7FF
+                    },
+                    extended,
+                    dlc: data.len() as u8,
+                    bytes,
+                }
+            })
+    }
+
+    proptest! {
+        #[test]
+        fn a_written_candump_line_reads_back_as_the_frame(f in any_frame()) {
+            let dir = std::env::temp_dir().join(format!("aea-logfiles-p{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let out = dir.join("one.log");
+            write_frames(&[f], LogFormat::Candump, &out, "vcan0").unwrap();
+            prop_assert_eq!(candump::read(&out).unwrap(), vec![f]);
+        }
+    }
 
     #[test]
     fn candump_round_trips_and_bad_input_is_a_read_error() {

@@ -71,6 +71,21 @@ def test_recording_writes_the_chosen_format_beside_can_log(aea_bin, run_dir, tmp
     same_frames(read(run_dir / "can.asc"), read(run_dir / "can.log"))
 
 
+@pytest.mark.realtime
+def test_realtime_recording_writes_blf_with_wall_clock_stamps(aea_bin, dbc_path, tmp_path):
+    r = subprocess.run(
+        [str(aea_bin), "run", "--mode", "realtime", "--rt-priority", "0", "--cyclictest", "off", "--init", "trim",
+         "--until", "152", "--out", str(tmp_path), "--can-log-format", "blf"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    want = read(tmp_path / "can.log")
+    assert want[0].timestamp > 1e9  # Unix time
+    got = read(tmp_path / "can.blf")
+    same_frames(got, want)
+    decode_all(got, dbc_path)
+
+
 WALL = """(1797453767.123456) can0 020#0102030405060708
 (1797453767.124001) can0 1ABCDEF0#
 (1797453768.000999) can0 7FF#FF

@@ -9,6 +9,7 @@
 //! - [`supervisor`]: the rig's processes (spawn, ready line, reap, restart), `rig.json`.
 //! - [`recorder`]: the telemetry recorder (iceoryx2 -> trace rows) and the CAN log.
 //! - [`rig`]: `aea run`: hub, EMS and plant as processes, recorded, summarised.
+//! - [`mf4`]: `run.mf4` (trace and CAN bus for asammdf, CANape), `can.blf` / `can.asc`.
 //! - [`plots`]: `power.png`, `cabin.png` of a run; [`timing`]: the real-time figures and `timing.png`.
 //! - [`run_report`]: `aea report RUN_DIR`: the plots of any run directory and its one
 //!   self-contained `report.html`; [`html`]: the pieces it shares with the study's page.
@@ -24,6 +25,7 @@
 
 pub mod error;
 pub mod html;
+pub mod mf4;
 pub mod plots;
 pub mod recorder;
 pub mod report;

@@ -100,8 +100,9 @@ pub fn simulate_against(
     })
 }
 
-/// Writes `summary.json`, `trace.csv` and `trace_no_ems.csv` (the baseline's trace) of a
-/// simulated run into `dir`.
+/// Writes `summary.json`, `trace.csv`, `trace_no_ems.csv` (the baseline's trace) and
+/// `run.mf4` (no CAN group: no bus) of a simulated run into `dir`. A `run.mf4` that
+/// cannot be written is one error line on stderr, the other files stay.
 pub fn write(dir: &Path, sim: &Simulated) -> Result<(), HarnessError> {
     crate::report::write_json(&dir.join("summary.json"), &sim.summary)?;
     for (file, rows) in [
@@ -112,5 +113,6 @@ pub fn write(dir: &Path, sim: &Simulated) -> Result<(), HarnessError> {
         trace::write_csv(&tp, rows)
             .map_err(|e| HarnessError::failed(format!("{}: cannot write: {e}", tp.display())))?;
     }
+    crate::mf4::write_run_mf4_or_report("aea simulate", dir, &sim.run.trace, None, "");
     Ok(())
 }

@@ -258,10 +258,10 @@ fn render(
             p,
             "<p><b>Real time</b>: {} frames of both loops, {} compute overruns (over the {} us budget), {} deadline overruns caused by the OS; wake-up lateness p99 {:.0} us, max {:.0} us{ct}; compute p99 {:.0} us (CPU time).</p>",
             t.frames,
-            t.overruns_compute,
+            t.counts.overruns_compute,
             t.compute_budget_us
                 .map_or("per-loop".into(), |b| b.to_string()),
-            t.overruns_late_wakeup,
+            t.counts.overruns_late_wakeup,
             t.wakeup_lateness_us.p99_us,
             t.wakeup_lateness_us.max_us,
             t.compute_us.p99_us,

@@ -33,6 +33,9 @@ enum Command {
     /// A study: a grid and/or Latin hypercube over scenario keys, resumable, sharded
     /// (`--shard I/N`); `aea sweep merge DIR... --out DIR` joins shards.
     Sweep(cmd::sweep::Args),
+    /// The live view of a rig already running: a page for a browser (`--run-dir DIR` or
+    /// `--shm NAME --can URL`, `--listen ADDR`).
+    View(cmd::view::Args),
 }
 
 fn main() {
@@ -51,6 +54,7 @@ fn main() {
         Command::Plant(args) => cmd::plant::run(&args),
         Command::Ems(args) => cmd::ems::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
+        Command::View(args) => cmd::view::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

@@ -78,6 +78,8 @@ pub struct RigConfig {
     pub compute_budget_us: u64,
     /// Real time: both loops without their stall witness.
     pub no_stall_witness: bool,
+    /// Serve the live view on this address (`aea_view`), in threads of this process.
+    pub view: Option<String>,
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -126,6 +128,13 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         return Err(HarnessError::bad_input(
             "--keep-going: expected --mode realtime (a lock-step rig stops with any of its nodes)",
         ));
+    }
+    if let Some(v) = &cfg.view
+        && let Err(e) = v.parse::<std::net::SocketAddr>()
+    {
+        return Err(HarnessError::bad_input(format!(
+            "--view {v}: expected HOST:PORT such as 127.0.0.1:8080 ({e})"
+        )));
     }
     let out = &cfg.out;
     std::fs::create_dir_all(out)
@@ -311,6 +320,29 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
     let _ = telemetry.wait_for_publisher(Duration::from_secs(5));
     let recorder = TelemetryRecorder::start(telemetry, hint);
     info.write(out)?;
+    // The live view: threads of this process that only read (a telemetry subscriber of
+    // its own, a client of the bus); never on the loops' path.
+    let view = match &cfg.view {
+        Some(listen) => {
+            let v = aea_view::LiveView::start(&aea_view::ViewConfig {
+                listen: listen.clone(),
+                shm: Some(shm.clone()),
+                can_url: Some(can_url.clone()),
+                threshold_kw: Some(scen.ems.threshold_kw),
+                title: scen.name.clone(),
+            })
+            .map_err(|e| {
+                if e.is_bad_input() {
+                    HarnessError::bad_input(format!("--view: {e}"))
+                } else {
+                    HarnessError::failed(format!("--view: {e}"))
+                }
+            })?;
+            println!("aea run: live view at http://{}/", v.addr());
+            Some(v)
+        }
+        None => None,
+    };
     println!("aea run: rig ready");
     let _ = std::io::stdout().flush();
     let control = control_channel();
@@ -455,6 +487,9 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         statuses.push((name, s, exited.contains_key(name)));
     }
     let rows = recorder.finish().map_err(HarnessError::failed)?;
+    if let Some(v) = view {
+        v.stop();
+    }
     let client_report = client_recorder.map(|r| r.finish());
     let _ = aea_shm::remove_stale_resources(&format!("{}/{shm}/", aea_shm::NAME_PREFIX));
     if let Some(f) = failure {

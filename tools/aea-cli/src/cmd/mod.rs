@@ -9,3 +9,4 @@ pub mod rt;
 pub mod run;
 pub mod simulate;
 pub mod sweep;
+pub mod view;

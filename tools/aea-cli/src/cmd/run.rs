@@ -71,6 +71,11 @@ pub struct Args {
     /// Real time: run both loops without their stall witness (passed on).
     #[arg(long)]
     pub no_stall_witness: bool,
+    /// Serve the live view (a page for a browser) on this address while the rig runs
+    /// (`--view` alone: 127.0.0.1:8080; port 0: a free port, printed on stdout as
+    /// `aea run: live view at http://ADDR/`). Loopback only unless another address is given.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
+    pub view: Option<String>,
 }
 
 /// Whether `aea run --mode realtime` measures the machine with cyclictest.
@@ -114,6 +119,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         keep_going: args.keep_going,
         compute_budget_us: args.compute_budget_us,
         no_stall_witness: args.no_stall_witness,
+        view: args.view.clone(),
     };
     let summary = aea_harness::rig::run(&cfg)?;
     print!("aea run: ");

@@ -30,5 +30,6 @@ pub mod summary;
 pub mod supervisor;
 pub mod sweep;
 pub mod timing;
+pub mod view;
 
 pub use error::HarnessError;

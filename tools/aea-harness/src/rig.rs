@@ -129,13 +129,7 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
             "--keep-going: expected --mode realtime (a lock-step rig stops with any of its nodes)",
         ));
     }
-    if let Some(v) = &cfg.view
-        && let Err(e) = v.parse::<std::net::SocketAddr>()
-    {
-        return Err(HarnessError::bad_input(format!(
-            "--view {v}: expected HOST:PORT such as 127.0.0.1:8080 ({e})"
-        )));
-    }
+    crate::view::check_address(cfg.view.as_deref())?;
     let out = &cfg.out;
     std::fs::create_dir_all(out)
         .map_err(|e| HarnessError::failed(format!("{}: {e}", out.display())))?;
@@ -320,29 +314,8 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
     let _ = telemetry.wait_for_publisher(Duration::from_secs(5));
     let recorder = TelemetryRecorder::start(telemetry, hint);
     info.write(out)?;
-    // The live view: threads of this process that only read (a telemetry subscriber of
-    // its own, a client of the bus); never on the loops' path.
-    let view = match &cfg.view {
-        Some(listen) => {
-            let v = aea_view::LiveView::start(&aea_view::ViewConfig {
-                listen: listen.clone(),
-                shm: Some(shm.clone()),
-                can_url: Some(can_url.clone()),
-                threshold_kw: Some(scen.ems.threshold_kw),
-                title: scen.name.clone(),
-            })
-            .map_err(|e| {
-                if e.is_bad_input() {
-                    HarnessError::bad_input(format!("--view: {e}"))
-                } else {
-                    HarnessError::failed(format!("--view: {e}"))
-                }
-            })?;
-            println!("aea run: live view at http://{}/", v.addr());
-            Some(v)
-        }
-        None => None,
-    };
+    // The live view: threads of this process that only read, never on the loops' path.
+    let view = crate::view::start(cfg.view.as_deref(), scen, &shm, &can_url)?;
     println!("aea run: rig ready");
     let _ = std::io::stdout().flush();
     let control = control_channel();

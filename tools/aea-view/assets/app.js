@@ -13,7 +13,7 @@ function fmt(v, d) { return v === null || v === undefined || Number.isNaN(v) ? "
 
 function makePlot(target, names, extra) {
   const series = [{ label: "t (s)" }];
-  names.forEach((n, i) => series.push({ label: n, stroke: COLORS[i % COLORS.length], width: 1.5, scale: (extra && extra.scaleOf && extra.scaleOf(n)) || "y" }));
+  names.forEach((n, i) => series.push({ label: n, stroke: COLORS[i % COLORS.length], width: 1.5, points: { show: false }, scale: (extra && extra.scaleOf && extra.scaleOf(n)) || "y" }));
   const opts = {
     width: Math.max(520, el(target).clientWidth || 700), height: 210,
     series, legend: { live: false },

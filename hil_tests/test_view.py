@@ -26,6 +26,7 @@ import urllib.request
 import can
 import pytest
 
+import contract
 from contract import DB, ID, AckStatus, FaultKind
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
@@ -164,6 +165,10 @@ def test_the_page_plots_live_and_injects_a_fault(aea_bin, tmp_path, browser):
             and ems["heartbeat_age_ms"] < 1000, ems
         assert ems["state"] in browser.find_element(By.ID, "ems").text
         assert "EMS" in browser.find_element(By.ID, "nodes").text
+        # every load channel's LoadMeas_* frame, named as the contract names the channels
+        chans = [c["name"] for c in _state(run.url)["channels"] if c["frames"] > 0]
+        assert len(chans) == len(contract.CHANNELS), chans
+        assert all(c in browser.find_element(By.ID, "channels").text for c in chans)
 
         # A second viewer that connects and never reads: the first keeps its rate.
         where = urllib.parse.urlsplit(run.url)

@@ -116,6 +116,8 @@ function status(s) {
     ["shed channels", fmt(ems.shed_channels, 0)],
     ["ECS mode commanded", ems.ecs_mode_cmd || "-"],
   ]);
+  el("channels").innerHTML = s.channels.filter((c) => c.frames > 0).map((c) =>
+    `<tr><td>${c.name}</td><td>${fmt(c.power_kw, 2)}</td><td>${fmt(c.voltage_v, 1)}</td><td>${fmt(c.current_a, 1)}</td></tr>`).join("");
   el("nodes").innerHTML = Object.entries(s.nodes).map(([n, h]) =>
     `<tr><td>${n}</td><td>${h.frames}</td><td class="${h.silent_ms > 1000 ? "bad" : ""}">${fmt(h.silent_ms, 0)}</td>` +
     `<td class="${h.e2e_errors ? "bad" : ""}">${h.e2e_errors}</td><td>${h.e2e_lost}</td></tr>`).join("");

@@ -179,7 +179,18 @@ fn take_frame(s: &mut LiveState, rx: &mut Receivers, frame: &CanFrame, now: Inst
                 at,
             ));
         }
-        _ => {}
+        _ => {
+            let channel = can_dbc::contract::Channel::ALL
+                .iter()
+                .find(|c| c.load_meas_message() == meta.name);
+            if let Some(c) = channel.and_then(|c| s.channels.get_mut(c.index())) {
+                let v = |n: &str| d.phys(n).unwrap_or(f64::NAN);
+                c.frames += 1;
+                c.power_kw = v("Power");
+                c.voltage_v = v("Voltage");
+                c.current_a = v("Current");
+            }
+        }
     }
 }
 
@@ -328,5 +339,25 @@ mod tests {
         let ems = s.nodes.get("EMS").expect("EMS");
         assert_eq!((ems.frames, ems.e2e_errors), (2, 1));
         assert_eq!(s.ems.state, Some("MONITOR"));
+
+        // A load channel's measurement frame, by its name in the DBC.
+        let meta = message_meta(can_dbc::id::LOAD_MEAS_ECS).expect("meta");
+        let mut tx = can_dbc::e2e::E2eSender::new(meta.e2e_data_id);
+        let mut enc = Encoder::new(meta.id).expect("enc");
+        enc.set("Power", 61.5)
+            .expect("p")
+            .set("Voltage", 270.0)
+            .expect("v");
+        let (p, n) = enc.protected_payload(&mut tx).expect("protect");
+        let id = CanId::standard(meta.id as u16).expect("id");
+        take_frame(
+            &mut s,
+            &mut rx,
+            &CanFrame::new(id, &p[..n]).expect("f"),
+            Instant::now(),
+        );
+        let ecs = &s.channels[can_dbc::contract::ch::ECS];
+        assert_eq!((ecs.name, ecs.frames), ("ECS", 1));
+        assert!((ecs.power_kw - 61.5).abs() < 0.01 && (ecs.voltage_v - 270.0).abs() < 0.01);
     }
 }

@@ -135,6 +135,21 @@ pub struct EcsHealth {
     pub flags: Vec<&'static str>,
 }
 
+/// One load channel as its SSPC card reports it on the bus (`LoadMeas_<Channel>`).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct ChannelMeas {
+    /// The channel's name in the contract (`can_dbc::contract::Channel`), in its order.
+    pub name: &'static str,
+    /// Frames received.
+    pub frames: u64,
+    /// `Power`, kW.
+    pub power_kw: f64,
+    /// `Voltage`, V.
+    pub voltage_v: f64,
+    /// `Current`, A.
+    pub current_a: f64,
+}
+
 /// A fault the view sent.
 #[derive(Debug, Clone, Serialize)]
 pub struct SentFault {
@@ -228,6 +243,9 @@ pub struct LiveState {
     pub ems: EmsHealth,
     /// The ECS's status.
     pub ecs: EcsHealth,
+    /// Each load channel's `LoadMeas_*` frame, by channel name (the trace sums the IPS
+    /// channels' power into one column; the bus has each).
+    pub channels: Vec<ChannelMeas>,
     /// Faults sent by this view.
     pub sent: VecDeque<SentFault>,
     /// Acks seen on the bus.
@@ -258,6 +276,13 @@ impl LiveState {
             nodes: BTreeMap::new(),
             ems: EmsHealth::default(),
             ecs: EcsHealth::default(),
+            channels: can_dbc::contract::Channel::ALL
+                .iter()
+                .map(|c| ChannelMeas {
+                    name: c.name(),
+                    ..ChannelMeas::default()
+                })
+                .collect(),
             sent: VecDeque::new(),
             acks: VecDeque::new(),
             timing: ViewTiming::default(),

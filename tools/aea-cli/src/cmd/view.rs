@@ -69,13 +69,18 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             (args.shm.clone(), args.can.clone(), None, None)
         }
     };
-    if args.scenario.is_some() {
-        scenario.clone_from(&args.scenario);
-    }
-    let scen = scenario
-        .as_deref()
-        .map(crate::cmd::node::load_scenario)
-        .transpose()?;
+    let scen = match &args.scenario {
+        Some(path) => Some(crate::cmd::node::load_scenario(path)?),
+        // rig.json's path is relative to where `aea run` was started: only a title and a
+        // threshold line depend on it, so a view started elsewhere goes on without them.
+        None => scenario.take().and_then(|p| {
+            crate::cmd::node::load_scenario(&p)
+                .map_err(|e| {
+                    eprintln!("aea view: warning: {e}; no threshold line (give --scenario)")
+                })
+                .ok()
+        }),
+    };
     let view = aea_view::LiveView::start(&aea_view::ViewConfig {
         listen: args.listen.clone(),
         shm,

@@ -37,6 +37,9 @@ enum Command {
     Sweep(cmd::sweep::Args),
     /// A candump log (`can.log`) as Vector BLF or ASC: `aea convert can.log --to blf --out can.blf`.
     Convert(cmd::convert::Args),
+    /// The live view of a rig already running: a page for a browser (`--run-dir DIR` or
+    /// `--shm NAME --can URL`, `--listen ADDR`).
+    View(cmd::view::Args),
 }
 
 fn main() {
@@ -57,6 +60,7 @@ fn main() {
         Command::Ems(args) => cmd::ems::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Convert(args) => cmd::convert::run(&args),
+        Command::View(args) => cmd::view::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

@@ -81,6 +81,8 @@ pub struct RigConfig {
     pub no_stall_witness: bool,
     /// `can.log` is always written; BLF or ASC also writes `can.blf` / `can.asc` from it.
     pub can_log_format: aea_logfiles::LogFormat,
+    /// Serve the live view on this address (`aea_view`), in threads of this process.
+    pub view: Option<String>,
 }
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -130,6 +132,7 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
             "--keep-going: expected --mode realtime (a lock-step rig stops with any of its nodes)",
         ));
     }
+    crate::view::check_address(cfg.view.as_deref())?;
     let out = &cfg.out;
     std::fs::create_dir_all(out)
         .map_err(|e| HarnessError::failed(format!("{}: {e}", out.display())))?;
@@ -320,6 +323,8 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
     let _ = telemetry.wait_for_publisher(Duration::from_secs(5));
     let recorder = TelemetryRecorder::start(telemetry, hint);
     info.write(out)?;
+    // The live view: threads of this process that only read, never on the loops' path.
+    let view = crate::view::start(cfg.view.as_deref(), scen, &shm, &can_url)?;
     println!("aea run: rig ready");
     let _ = std::io::stdout().flush();
     let control = control_channel();
@@ -464,6 +469,9 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         statuses.push((name, s, exited.contains_key(name)));
     }
     let rows = recorder.finish().map_err(HarnessError::failed)?;
+    if let Some(v) = view {
+        v.stop();
+    }
     let client_report = client_recorder.map(|r| r.finish());
     let _ = aea_shm::remove_stale_resources(&format!("{}/{shm}/", aea_shm::NAME_PREFIX));
     if let Some(f) = failure {

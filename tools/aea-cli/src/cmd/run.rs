@@ -75,6 +75,11 @@ pub struct Args {
     /// writes `can.blf` / `can.asc` from it when the run ends.
     #[arg(long, value_enum, default_value_t = crate::cmd::convert::FormatArg::Candump)]
     pub can_log_format: crate::cmd::convert::FormatArg,
+    /// Serve the live view (a page for a browser) on this address while the rig runs
+    /// (`--view` alone: 127.0.0.1:8080; port 0: a free port, printed on stdout as
+    /// `aea run: live view at http://ADDR/`). Loopback only unless another address is given.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
+    pub view: Option<String>,
 }
 
 /// Whether `aea run --mode realtime` measures the machine with cyclictest.
@@ -119,6 +124,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         compute_budget_us: args.compute_budget_us,
         no_stall_witness: args.no_stall_witness,
         can_log_format: args.can_log_format.into(),
+        view: args.view.clone(),
     };
     let summary = aea_harness::rig::run(&cfg)?;
     print!("aea run: ");

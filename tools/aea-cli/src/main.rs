@@ -33,6 +33,9 @@ enum Command {
     /// A study: a grid and/or Latin hypercube over scenario keys, resumable, sharded
     /// (`--shard I/N`); `aea sweep merge DIR... --out DIR` joins shards.
     Sweep(cmd::sweep::Args),
+    /// The plant or the EMS as an FMI co-simulation FMU (`aea fmu export plant|ems
+    /// --fmi 3|2 --out DIR`), and its variables (`aea fmu vars plant|ems`).
+    Fmu(cmd::fmu::Args),
 }
 
 fn main() {
@@ -51,6 +54,7 @@ fn main() {
         Command::Plant(args) => cmd::plant::run(&args),
         Command::Ems(args) => cmd::ems::run(&args),
         Command::Simulate(args) => cmd::simulate::run(&args),
+        Command::Fmu(args) => cmd::fmu::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

@@ -2,6 +2,7 @@
 
 pub mod busload;
 pub mod ems;
+pub mod fmu;
 pub mod hub;
 pub mod node;
 pub mod plant;

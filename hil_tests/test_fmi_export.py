@@ -93,7 +93,7 @@ def test_validate_fmu_finds_no_problem(fmus, which, version):
     assert cs.modelIdentifier == f"aea_{which}"
     assert cs.canHandleVariableCommunicationStepSize
     if version == 3:
-        assert cs.fixedInternalStepSize == 0.001
+        assert float(cs.fixedInternalStepSize) == 0.001
     import zipfile
 
     names = zipfile.ZipFile(path).namelist()

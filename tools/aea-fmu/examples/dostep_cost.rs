@@ -1,6 +1,6 @@
 //! The cost of one `fmi3DoStep` of 1 ms for each FMU, through the C interface itself
 //! (the functions of `libaea_fmu.so`, called in-process), with the master's exchange of
-//! `aea simulate`'s order: median, p99 and max over the enabling sequence and the first
+//! `aea simulate`'s order: median, p99, p99.9 and max over the enabling sequence and the first
 //! 60 s of the test phase of a scenario.
 //!
 //! ```text
@@ -161,9 +161,10 @@ fn main() {
     for (name, v) in [("plant", &mut tp), ("ems", &mut te)] {
         let max = v.iter().cloned().fold(0.0, f64::max);
         println!(
-            "{name}: fmi3DoStep(h = 1 ms) over {n} steps: median {:.1} us, p99 {:.1} us, max {:.1} us",
+            "{name}: fmi3DoStep(h = 1 ms) over {n} steps: median {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us",
             percentile(v, 0.5),
             percentile(v, 0.99),
+            percentile(v, 0.999),
             max
         );
     }

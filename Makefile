@@ -53,9 +53,11 @@ rt-test:
 		echo "rt-test: NOT RUN: no SCHED_FIFO for this user (root or CAP_SYS_NICE needed)"
 	fi
 
-## The binaries the pytest suite drives as separate processes.
+## The binaries the pytest suite drives as separate processes, and the FMUs' shared
+## library that `aea fmu export` packs (a cdylib: `--bins` does not build it).
 build-test-bins:
 	cargo build --workspace --bins --examples
+	cargo build -p aea-fmu --lib
 
 pytest: venv build-test-bins
 	$(PY) -m pytest -q hil_tests

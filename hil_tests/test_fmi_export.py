@@ -36,7 +36,10 @@ FRAME_S = 0.001
 
 @pytest.fixture(scope="module")
 def fmus(aea_bin, tmp_path_factory):
-    """Every export: {(which, version): path}."""
+    """Every export: {(which, version): path}. `aea fmu export` packs the shared library
+    next to `aea` (the Makefile builds it; built here when missing)."""
+    if not (aea_bin.parent / "libaea_fmu.so").exists():
+        subprocess.run(["cargo", "build", "-q", "-p", "aea-fmu", "--lib"], cwd=REPO, check=True)
     out = tmp_path_factory.mktemp("fmus")
     paths = {}
     for which in ("plant", "ems"):

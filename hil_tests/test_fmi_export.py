@@ -312,3 +312,28 @@ def test_round_trip_fmi2_reproduces_simulate_prefix(simulated, fmus):
     for k, c in enumerate(cols):
         diff = rows[:, k] != ref[:n, k]
         assert not diff.any(), f"{c}: first difference at t = {ref[np.argmax(diff), 0]} s"
+
+
+@pytest.mark.parametrize("version", [3, 2])
+def test_an_fmu_error_is_a_status_and_a_logged_line(fmus, version, capfd):
+    """Through FMPy's own loggers (FMI 2.0's is variadic C): setting an output is an error
+    status and one logged line naming the variable; a step off the 1 ms grid as well."""
+    from fmpy.fmi1 import FMICallException
+
+    s = Slave(fmus[("plant", version)], version, "bad")
+    out = s.vars["total_power_kw"].valueReference
+    with pytest.raises(FMICallException):
+        if version == 3:
+            s.fmu.setFloat64([out], [1.0])
+        else:
+            s.fmu.setReal([out], [1.0])
+    assert "total_power_kw" in capfd.readouterr().out
+    s.fmu.reset()
+    if version == 2:
+        s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(0.0, 0.0015)
+    assert "whole number of 1 ms frames" in capfd.readouterr().out
+    s.fmu.freeInstance()

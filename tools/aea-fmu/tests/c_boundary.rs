@@ -353,3 +353,76 @@ fn fmi2_errors_are_statuses_with_messages() {
         fmi2::fmi2FreeInstance(i);
     }
 }
+
+#[test]
+fn plant_parameters_start_at_the_scenario_and_are_checked() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios");
+    let d = std::env::temp_dir().join(format!("aea-fmu-params-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let scen = std::fs::read_to_string(format!("{root}/paper.toml")).unwrap();
+    let scen = scen.replace(
+        "mission = \"paper_mission.csv\"",
+        "mission = \"mission.csv\"",
+    );
+    std::fs::write(d.join("scenario.toml"), scen).unwrap();
+    std::fs::copy(format!("{root}/paper_mission.csv"), d.join("mission.csv")).unwrap();
+    let res = CString::new(format!("{}/", d.display())).unwrap();
+    let tok = CString::new(Fmu::Plant.token()).unwrap();
+    // SAFETY (whole test): valid strings and arrays, a live instance.
+    unsafe {
+        let i = fmi3::fmi3InstantiateCoSimulation(
+            c"p".as_ptr(),
+            tok.as_ptr(),
+            res.as_ptr(),
+            false,
+            false,
+            false,
+            false,
+            std::ptr::null(),
+            0,
+            std::ptr::null_mut(),
+            Some(log3),
+            std::ptr::null_mut(),
+        );
+        assert!(!i.is_null());
+        assert_eq!(
+            fmi3::fmi3EnterInitializationMode(i, false, 0.0, 0.0, false, 0.0),
+            OK
+        );
+        let rating = [vr(Fmu::Plant, "epgs_rating_kw")];
+        let volts = [vr(Fmu::Plant, "epgs_voltage_v")];
+        let mut x = [0.0];
+        assert_eq!(
+            fmi3::fmi3GetFloat64(i, rating.as_ptr(), 1, x.as_mut_ptr(), 1),
+            OK
+        );
+        assert_eq!(x, [160.0], "the paper scenario's rating");
+        assert_eq!(
+            fmi3::fmi3SetFloat64(i, volts.as_ptr(), 1, [100.0].as_ptr(), 1),
+            OK
+        );
+        assert_eq!(fmi3::fmi3ExitInitializationMode(i), ERROR);
+        assert!(take_log().iter().any(|m| m.contains("epgs_voltage_v")));
+        fmi3::fmi3Reset(i);
+        fmi3::fmi3EnterInitializationMode(i, false, 0.0, 0.0, false, 0.0);
+        // A bus at 250 V instead of 270 V: the plant is rebuilt with it.
+        assert_eq!(
+            fmi3::fmi3SetFloat64(i, volts.as_ptr(), 1, [250.0].as_ptr(), 1),
+            OK
+        );
+        assert_eq!(fmi3::fmi3ExitInitializationMode(i), OK);
+        let mut last = 0.0;
+        let (mut a, mut b, mut c) = (false, false, false);
+        assert_eq!(
+            fmi3::fmi3DoStep(i, 0.0, 1.0, true, &mut a, &mut b, &mut c, &mut last),
+            OK
+        );
+        let v = [vr(Fmu::Plant, "gen_voltage_v")];
+        assert_eq!(
+            fmi3::fmi3GetFloat64(i, v.as_ptr(), 1, x.as_mut_ptr(), 1),
+            OK
+        );
+        assert!((x[0] - 250.0).abs() < 5.0, "bus at {} V", x[0]);
+        fmi3::fmi3FreeInstance(i);
+    }
+}

@@ -40,6 +40,9 @@ enum Command {
     /// The live view of a rig already running: a page for a browser (`--run-dir DIR` or
     /// `--shm NAME --can URL`, `--listen ADDR`).
     View(cmd::view::Args),
+    /// The plant or the EMS as an FMI co-simulation FMU (`aea fmu export plant|ems
+    /// --fmi 3|2 --out DIR`), and its variables (`aea fmu vars plant|ems`).
+    Fmu(cmd::fmu::Args),
 }
 
 fn main() {
@@ -61,6 +64,7 @@ fn main() {
         Command::Simulate(args) => cmd::simulate::run(&args),
         Command::Convert(args) => cmd::convert::run(&args),
         Command::View(args) => cmd::view::run(&args),
+        Command::Fmu(args) => cmd::fmu::run(&args),
     };
     if let Err(e) = result {
         std::process::exit(e.report());

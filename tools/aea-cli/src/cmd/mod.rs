@@ -3,6 +3,7 @@
 pub mod busload;
 pub mod convert;
 pub mod ems;
+pub mod fmu;
 pub mod hub;
 pub mod node;
 pub mod plant;

@@ -26,8 +26,8 @@ import urllib.request
 import can
 import pytest
 
-import contract
-from contract import DB, ID, AckStatus, FaultKind
+from aea_hil import contract
+from aea_hil.contract import DB, ID, AckStatus, FaultKind
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 ARTIFACTS = pathlib.Path(__file__).resolve().parent / "artifacts"

@@ -10,6 +10,7 @@
 //! - [`ode23`]: the paper's variable-step reference solver.
 //! - [`record`]: the one trace schema and the one accumulator of the test phase.
 //! - [`run`]: whole runs in one process.
+//! - [`external`]: slots for co-simulation units (FMUs) of a scenario's `[[fmu]]` blocks.
 //!
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -24,6 +25,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod engine;
+pub mod external;
 pub mod mission;
 pub mod models;
 pub mod ode23;

@@ -12,6 +12,7 @@
 //! ```
 
 use crate::engine::{FRAME_S, Plant, Solver, TrimError};
+use crate::external::{ExternalHost, ExternalInstantiateError, ExternalStepError};
 use crate::ports::{Commands, Controller};
 use crate::record::stats::{TestFigures, TestStats};
 use crate::record::trace::{self, Row};
@@ -45,6 +46,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// ode23 (RelTol, AbsTol) instead of MATLAB's defaults (1e-3, 1e-6).
     pub ode_tolerances: Option<(f64, f64)>,
+    /// What instantiates the scenario's `[[fmu]]` blocks (`aea_fmi_host::HOST`); a
+    /// scenario with blocks and no host is refused ([`RunError::NoExternalHost`]).
+    pub externals: Option<&'static dyn ExternalHost>,
 }
 
 impl Default for RunOptions {
@@ -56,6 +60,7 @@ impl Default for RunOptions {
             trace_period_s: None,
             progress: false,
             ode_tolerances: None,
+            externals: None,
         }
     }
 }
@@ -107,6 +112,23 @@ pub enum RunError {
     /// `until_s` before the test start.
     #[error("--until {0} s: expected a time after the test start")]
     Until(f64),
+    /// The scenario has `[[fmu]]` blocks and the caller gave no host to load them.
+    #[error(
+        "the scenario has [[fmu]] blocks: expected a tool that hosts FMUs (aea simulate, aea plant)"
+    )]
+    NoExternalHost,
+    /// An external model could not be instantiated (before the run starts).
+    #[error(transparent)]
+    ExternalInstantiate(#[from] ExternalInstantiateError),
+    /// An external model failed a step: the run ended there; `partial` holds the
+    /// figures and the trace up to that frame.
+    #[error("{error}")]
+    ExternalStep {
+        /// The model's error.
+        error: ExternalStepError,
+        /// The run up to the failed frame.
+        partial: Box<RunResult>,
+    },
 }
 
 /// Runs a scenario under `ctrl`; every 1 ms frame feeds the one accumulator of the
@@ -136,6 +158,9 @@ pub fn run_scenario(
     if opts.init == Init::Trim {
         trim_residual = Some(plant.trim()?);
     }
+    if plant.external_slots() > 0 {
+        plant.attach_externals(opts.externals.ok_or(RunError::NoExternalHost)?)?;
+    }
     let t0 = plant.t_s();
     let period = opts.trace_period_s.unwrap_or(scen.timing.trace_period_s);
     let trace_every = ((period / FRAME_S).round() as u64).max(1);
@@ -157,6 +182,9 @@ pub fn run_scenario(
             trace.push(trace::row(m, &cmd));
         }
         plant.step_frame(&cmd);
+        if plant.external_error().is_some() {
+            break;
+        }
         if opts.progress && f.is_multiple_of(10_000) && Instant::now() >= next_progress {
             next_progress = Instant::now() + std::time::Duration::from_millis(250);
             let done = (f - first_frame) as f64 / total_frames as f64;
@@ -202,11 +230,18 @@ pub fn run_scenario(
         },
         trim_residual,
     };
-    Ok(RunResult {
+    let res = RunResult {
         figures: stats.figures(),
         trace,
         meta,
-    })
+    };
+    match plant.external_error() {
+        Some(e) => Err(RunError::ExternalStep {
+            error: e.clone(),
+            partial: Box::new(res),
+        }),
+        None => Ok(res),
+    }
 }
 
 /// CPU time of the calling thread, s (Linux only; `None` elsewhere).

@@ -204,6 +204,8 @@ struct RawScenario {
     enable: EnableTimes,
     aircraft: AircraftConfig,
     ems: EmsConfig,
+    #[serde(default)]
+    fmu: Vec<crate::external::RawFmu>,
 }
 
 /// A loaded scenario: configuration plus its mission profile.
@@ -229,6 +231,8 @@ pub struct Scenario {
     pub ems: EmsConfig,
     /// Mission profile.
     pub mission: Mission,
+    /// Co-simulation units put into the plant (`[[fmu]]`, docs/fmi.md).
+    pub fmu: Vec<crate::external::FmuBlock>,
 }
 
 /// Why a scenario could not be loaded. Each message names the file, the field and what was expected.
@@ -301,7 +305,9 @@ impl Scenario {
             file: file.clone(),
             message: e.message().trim().to_string() + &span_note(text, e.span()),
         })?;
-        let mission_path = path.parent().unwrap_or(Path::new(".")).join(&raw.mission);
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mission_path = dir.join(&raw.mission);
+        let fmu = crate::external::blocks(raw.fmu, &file, dir)?;
         let mission = load_mission(&mission_path)?;
         let scen = Scenario {
             name: raw.name,
@@ -314,6 +320,7 @@ impl Scenario {
             aircraft: raw.aircraft,
             ems: raw.ems,
             mission,
+            fmu,
         };
         scen.validate(&file)?;
         Ok(scen)

@@ -111,6 +111,9 @@ impl Plant {
         };
         s.ecs = self.ecs.output(xe, env.t_rec_k, s.t_target_k);
         s.p_const[ch::ECS] = s.ecs.power_w;
+        if !self.slots.is_empty() {
+            self.apply_externals(&mut s);
+        }
         // x 1.0 for a healthy load: exact, the healthy trace is unchanged bit for bit.
         for k in 0..N_CHANNELS {
             let f = self.dist.load_scale[k].max(0.0);
@@ -175,7 +178,7 @@ impl Plant {
                 &mut dx[lay.ips..],
             );
         }
-        if en.ecs || s.ecs.x > 0.0 {
+        if (en.ecs || s.ecs.x > 0.0) && !self.ecs_replaced {
             let ne = Ecs::nx(self.levels.ecs);
             self.ecs.deriv(
                 &x[lay.ecs..lay.ecs + ne],

@@ -40,6 +40,7 @@
 
 mod electrical;
 mod eval;
+mod external;
 mod layout;
 mod measure;
 mod schedule;
@@ -135,7 +136,7 @@ pub struct EnergyLedger {
 }
 
 /// The plant: every model, the mission and the SSPCs.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Plant {
     levels: Levels,
     enable: EnableTimes,
@@ -179,6 +180,16 @@ pub struct Plant {
     /// The generator's healthy current limit and on-line state (what `dist` scales).
     i_lim_healthy_a: f64,
     online_healthy: bool,
+    /// External model slots of the scenario's `[[fmu]]` blocks.
+    slots: Vec<crate::external::Slot>,
+    /// The built-in ECS is replaced by a slot: not stepped, no power.
+    ecs_replaced: bool,
+    /// External power per channel, W (held between communication steps).
+    ext_p_w: [f64; N_CHANNELS],
+    /// The first failed step of an external model.
+    ext_error: Option<crate::external::ExternalStepError>,
+    /// An external output changed: the signals are evaluated again this frame.
+    ext_dirty: bool,
 }
 
 impl Plant {
@@ -239,6 +250,19 @@ impl Plant {
             dist_changed: false,
             i_lim_healthy_a: 0.0,
             online_healthy: false,
+            slots: scen
+                .fmu
+                .iter()
+                .cloned()
+                .map(crate::external::Slot::new)
+                .collect(),
+            ecs_replaced: scen
+                .fmu
+                .iter()
+                .any(|b| b.replaces == crate::external::Replaces::Ecs),
+            ext_p_w: [0.0; N_CHANNELS],
+            ext_error: None,
+            ext_dirty: false,
         };
         p.i_lim_healthy_a = p.epgs.i_lim;
         p.online_healthy = p.epgs.online;

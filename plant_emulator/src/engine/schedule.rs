@@ -20,6 +20,7 @@ impl Plant {
         let mid = f.is_multiple_of(MID_FRAMES);
         let slow = f.is_multiple_of(SLOW_FRAMES);
         let sample_env = !self.l1_only || mid;
+        let ext_due = !self.slots.is_empty() && self.externals_due(f);
         // Fast path (no model due this frame at Level 1): nothing changes but time, unless the
         // commands, the disturbances or the enabled set do.
         if !sample_env
@@ -27,6 +28,7 @@ impl Plant {
             && !self.dist_changed
             && t0 < self.next_enable_s - 1e-9
             && *cmd == self.last_cmd
+            && !ext_due
         {
             self.frames_since_protect += 1;
             self.account_energy();
@@ -51,6 +53,9 @@ impl Plant {
             .filter(|te| *te > t0 + 1e-9)
             .fold(f64::INFINITY, f64::min);
         self.discrete(cmd, mid);
+        if ext_due && self.step_externals(cmd) {
+            self.ext_dirty = true;
+        }
         match self.solver {
             Solver::Fixed => self.fixed_frame(mid, slow),
             Solver::Ode23 => self.ode_frame(),
@@ -138,7 +143,7 @@ impl Plant {
     fn fixed_frame(&mut self, mid: bool, slow: bool) {
         let en = self.en;
         let lay = self.lay;
-        let mut dirty = mid || self.frame == 0;
+        let mut dirty = mid || self.frame == 0 || std::mem::take(&mut self.ext_dirty);
         // 1 ms models
         if en.fcs_lgs {
             if self.levels.fcs == Level::Level2 {
@@ -195,7 +200,7 @@ impl Plant {
                     },
                 );
             }
-            if en.ecs || self.sig.ecs.x > 0.0 {
+            if (en.ecs || self.sig.ecs.x > 0.0) && !self.ecs_replaced {
                 let ne = Ecs::nx(self.levels.ecs);
                 let s = self.sig;
                 self.heun_range(

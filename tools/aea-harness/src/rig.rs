@@ -458,8 +458,20 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
     let client_report = client_recorder.map(|r| r.finish());
     let _ = aea_shm::remove_stale_resources(&format!("{}/{shm}/", aea_shm::NAME_PREFIX));
     if let Some(f) = failure {
+        // What was recorded up to the failure stays readable.
+        let trace_path = out.join("trace.csv");
+        let kept = match plant_emulator::record::trace::write_csv(&trace_path, &rows) {
+            Ok(()) => format!("; trace so far in {}", trace_path.display()),
+            Err(_) => String::new(),
+        };
+        let plant_line = last_line(&out.join("plant.log"));
+        let why = if f.starts_with("aea plant") && !plant_line.is_empty() {
+            format!(": {plant_line}")
+        } else {
+            String::new()
+        };
         return Err(HarnessError::failed(format!(
-            "{f}; logs in {}",
+            "{f}{why}{kept}; logs in {}",
             out.display()
         )));
     }

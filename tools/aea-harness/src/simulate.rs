@@ -34,8 +34,18 @@ pub struct Simulated {
 
 fn run_error(e: RunError) -> HarnessError {
     match e {
-        RunError::Until(_) => HarnessError::bad_input(e),
+        RunError::Until(_) | RunError::NoExternalHost | RunError::ExternalInstantiate(_) => {
+            HarnessError::bad_input(e)
+        }
         other => HarnessError::failed(other),
+    }
+}
+
+/// The run options with the FMU host of `[[fmu]]` blocks, unless the caller gave one.
+fn with_host(opts: &RunOptions) -> RunOptions {
+    RunOptions {
+        externals: opts.externals.or(Some(&aea_fmi_host::HOST)),
+        ..*opts
     }
 }
 
@@ -43,9 +53,43 @@ fn run_error(e: RunError) -> HarnessError {
 pub fn baseline(scen: &Scenario, opts: &RunOptions) -> Result<RunResult, HarnessError> {
     let o = RunOptions {
         progress: false,
-        ..*opts
+        ..with_host(opts)
     };
     run_scenario(scen, &mut NoEms, &o).map_err(run_error)
+}
+
+/// [`simulate`], then [`write`] into `dir`. When an FMU fails a step, the trace of the
+/// run up to that frame is written to `dir/trace.csv` before the error is returned
+/// (the summary needs the whole test phase and is not written).
+pub fn simulate_into(
+    dir: &Path,
+    scen: &Scenario,
+    opts: &SimulateOptions,
+) -> Result<Simulated, HarnessError> {
+    let opts = SimulateOptions {
+        run: with_host(&opts.run),
+        ..opts.clone()
+    };
+    let partial = |e: RunError| -> HarnessError {
+        if let RunError::ExternalStep { error, partial } = &e {
+            std::fs::create_dir_all(dir).ok();
+            let tp = dir.join("trace.csv");
+            return match trace::write_csv(&tp, &partial.trace) {
+                Ok(()) => HarnessError::failed(format!(
+                    "{error} (trace up to t = {:.3} s in {})",
+                    partial.meta.test_end_s,
+                    tp.display()
+                )),
+                Err(w) => {
+                    HarnessError::failed(format!("{error}; {}: cannot write: {w}", tp.display()))
+                }
+            };
+        }
+        run_error(e)
+    };
+    let sim = simulate_with(scen, &opts, None, &partial)?;
+    write(dir, &sim)?;
+    Ok(sim)
 }
 
 /// Runs a scenario in one process (with the firmware when `opts.ems`), its no-EMS
@@ -60,6 +104,19 @@ pub fn simulate_against(
     scen: &Scenario,
     opts: &SimulateOptions,
     base: Option<&RunResult>,
+) -> Result<Simulated, HarnessError> {
+    let opts = SimulateOptions {
+        run: with_host(&opts.run),
+        ..opts.clone()
+    };
+    simulate_with(scen, &opts, base, &run_error)
+}
+
+fn simulate_with(
+    scen: &Scenario,
+    opts: &SimulateOptions,
+    base: Option<&RunResult>,
+    run_error: &dyn Fn(RunError) -> HarnessError,
 ) -> Result<Simulated, HarnessError> {
     let strategy = opts
         .strategy
@@ -76,7 +133,13 @@ pub fn simulate_against(
         };
         let base = match base {
             Some(b) => b.clone(),
-            None => baseline(scen, &opts.run)?,
+            None => {
+                let o = RunOptions {
+                    progress: false,
+                    ..opts.run
+                };
+                run_scenario(scen, &mut NoEms, &o).map_err(run_error)?
+            }
         };
         let mut rig = InProcessRig::new(ctx, node);
         let run = run_scenario(scen, &mut rig, &opts.run).map_err(run_error)?;

@@ -59,6 +59,25 @@ impl<const N: usize> Phases<N> {
         self.t0 = now;
     }
 
+    /// Like [`Phases::lap`] for a phase `i` that contains the work of phase `j`
+    /// measured apart (`inner_ns`, e.g. an FMU's `doStep` timed by its host inside the
+    /// models' frame): records `inner_ns` under `j` and the rest under `i`. With
+    /// `inner_ns == 0` (the inner work did not run) `j` records nothing.
+    #[inline]
+    pub fn lap_split(&mut self, i: usize, j: usize, inner_ns: u64) {
+        let now = monotonic_ns();
+        let total = now.saturating_sub(self.t0);
+        if inner_ns > 0
+            && let Some(h) = self.h.get_mut(j)
+        {
+            h.record_ns(inner_ns.min(total));
+        }
+        if let Some(h) = self.h.get_mut(i) {
+            h.record_ns(total.saturating_sub(inner_ns));
+        }
+        self.t0 = now;
+    }
+
     /// The histogram of phase `i`.
     pub fn hist(&self, i: usize) -> Option<&LatencyHist> {
         self.h.get(i)
@@ -87,5 +106,16 @@ mod tests {
         p.lap(7); // out of range: nothing
         let r = p.report();
         assert_eq!((r["a"].count, r["b"].count, r["c"].count), (1, 0, 1));
+    }
+
+    #[test]
+    fn a_split_lap_records_the_inner_phase_only_when_it_ran() {
+        let mut p = Phases::new(["outer", "inner"]);
+        p.start();
+        p.lap_split(0, 1, 0);
+        p.start();
+        p.lap_split(0, 1, 5_000);
+        let r = p.report();
+        assert_eq!((r["outer"].count, r["inner"].count), (2, 1));
     }
 }

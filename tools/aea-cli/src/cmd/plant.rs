@@ -113,6 +113,14 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         None
     };
 
+    if plant.external_slots() > 0 {
+        // The FMUs of `[[fmu]]`: checked and instantiated before the rig starts (exit 2).
+        let bad = |e: String| CliError::bad_input(format!("{}: {e}", args.scenario.display()));
+        aea_fmi_host::check(&scen).map_err(|e| bad(e.to_string()))?;
+        plant
+            .attach_externals(&aea_fmi_host::HOST)
+            .map_err(|e| bad(e.to_string()))?;
+    }
     let mut bus = open_can(&args.transport.can)?;
     let rig = Rig::open(&args.transport.shm, "plant").map_err(failed("iceoryx2"))?;
     let analog = rig.analog_publisher().map_err(failed("analog channel"))?;
@@ -226,7 +234,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         lap(&mut phases, TELEMETRY);
         plant.set_disturbances(&node.disturbances(k));
         plant.step_frame(&cmd);
-        lap(&mut phases, MODELS);
+        if let Some(p) = phases.as_mut() {
+            p.lap_split(MODELS, FMU_DO_STEP, aea_fmi_host::take_do_step_ns());
+        }
+        if let Some(e) = plant.external_error() {
+            // One line, exit 1; the telemetry recorded so far is the run's trace.
+            if let Some(l) = leader.as_mut() {
+                let _ = l.shutdown();
+            }
+            return Err(CliError::Failed(anyhow::anyhow!("{e}")));
+        }
         if let (Some(p), Some(f)) = (rt_loop.as_mut(), rt_frame.as_ref()) {
             p.end(f);
         }
@@ -279,14 +296,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
 /// iceoryx2 analog sample (every frame); encoding the CAN frames due (every 10 ms);
 /// handing them to the CAN backend (one batch); draining the frames received (every
 /// frame); commands, statistics, the trace row and its telemetry record; the models'
-/// frame (`Plant::step_frame`).
-const PHASES: [&str; 6] = [
+/// frame (`Plant::step_frame`) without the FMUs' `doStep`s; the FMUs' `doStep`s (timed
+/// by `aea-fmi-host`, on frames where one is due).
+const PHASES: [&str; 7] = [
     "analog_publish",
     "can_encode",
     "can_send",
     "can_drain",
     "commands_stats_telemetry",
     "models",
+    "fmu_do_step",
 ];
 const ANALOG: usize = 0;
 const ENCODE: usize = 1;
@@ -294,10 +313,11 @@ const CAN_TX: usize = 2;
 const CAN_RX: usize = 3;
 const TELEMETRY: usize = 4;
 const MODELS: usize = 5;
+const FMU_DO_STEP: usize = 6;
 
 /// Starts a frame's phase breakdown (nothing without one: lock-step).
 #[inline]
-fn start(p: &mut Option<aea_rt::Phases<6>>) {
+fn start(p: &mut Option<aea_rt::Phases<7>>) {
     if let Some(p) = p.as_mut() {
         p.start();
     }
@@ -305,7 +325,7 @@ fn start(p: &mut Option<aea_rt::Phases<6>>) {
 
 /// Ends phase `i` of the breakdown, if any.
 #[inline]
-fn lap(p: &mut Option<aea_rt::Phases<6>>, i: usize) {
+fn lap(p: &mut Option<aea_rt::Phases<7>>, i: usize) {
     if let Some(p) = p.as_mut() {
         p.lap(i);
     }

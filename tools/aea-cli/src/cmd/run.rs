@@ -85,6 +85,9 @@ pub enum CyclictestArg {
 /// Runs the subcommand.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let scen = load_scenario(&args.scenario)?;
+    // The FMUs of `[[fmu]]` blocks: checked before any process starts (exit 2).
+    aea_fmi_host::check(&scen)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;
     let out = args
         .out
         .clone()

@@ -4,7 +4,7 @@
 
 use crate::cmd::node::load_scenario;
 use crate::error::CliError;
-use aea_harness::simulate::{SimulateOptions, simulate};
+use aea_harness::simulate::{SimulateOptions, simulate_into};
 use plant_emulator::engine::Solver;
 use plant_emulator::run::{Init, RunOptions};
 use plant_emulator::scenario::{Level, Levels};
@@ -113,13 +113,22 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         ems: args.ems == EmsArg::On,
         strategy: args.strategy.clone(),
     };
-    let sim = simulate(&scen, &opts).map_err(|e| match e {
+    aea_fmi_host::check(&scen)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;
+    let sim = simulate_into(&out, &scen, &opts).map_err(|e| match e {
         aea_harness::HarnessError::BadInput(m) => {
             CliError::bad_input(format!("{}: {m}", args.scenario.display()))
         }
         other => other.into(),
     })?;
-    aea_harness::simulate::write(&out, &sim)?;
+    let (n, total_ns, max_ns) = aea_fmi_host::do_step_stats();
+    if n > 0 {
+        eprintln!(
+            "aea simulate: FMU doStep: {n} calls, mean {:.2} us, max {:.1} us",
+            total_ns as f64 / n as f64 * 1e-3,
+            max_ns as f64 * 1e-3
+        );
+    }
     print!("aea simulate: ");
     sim.summary.print(&out);
     Ok(())

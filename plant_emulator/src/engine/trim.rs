@@ -109,9 +109,13 @@ impl Plant {
         Ok(norm)
     }
 
-    /// Held out of the trim: only the states of a locked landing-gear leg.
+    /// Held out of the trim: the states of a locked landing-gear leg, and those of
+    /// the built-in ECS when an external model replaces it (not stepped).
     fn is_frozen(&self, i: usize) -> bool {
         let lay = self.lay;
+        if self.ecs_replaced && i >= lay.ecs && i < lay.ecs + Ecs::nx(self.levels.ecs) {
+            return true;
+        }
         if i >= lay.lgs && i < lay.lgs + lay.nl * N_LGS {
             return self.gear_locked[(i - lay.lgs) / lay.nl];
         }

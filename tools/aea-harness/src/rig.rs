@@ -465,6 +465,7 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
             Err(_) => String::new(),
         };
         let plant_line = last_line(&out.join("plant.log"));
+        let plant_line = plant_line.trim_start_matches("aea: error: ");
         let why = if f.starts_with("aea plant") && !plant_line.is_empty() {
             format!(": {plant_line}")
         } else {

@@ -1,0 +1,225 @@
+//! External model slots (`[[fmu]]` blocks) with models written here: an added load
+//! shows on its channel and follows its SSPC, a replaced ECS's built-in model is not
+//! stepped, the step period is honoured, a failed step ends the run with the trace so
+//! far, bad blocks are one-line load errors.
+
+use plant_emulator::engine::Plant;
+use plant_emulator::external::{
+    ExternalHost, ExternalInstantiateError, ExternalModel, ExternalStepError, FmuBlock,
+};
+use plant_emulator::ports::{Commands, ch};
+use plant_emulator::run::{Init, RunError, RunOptions, run_scenario};
+use plant_emulator::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn scenario(blocks: &str) -> Result<Scenario, plant_emulator::scenario::ScenarioLoadError> {
+    let text = std::fs::read_to_string(root().join("scenarios/paper.toml")).unwrap() + blocks;
+    Scenario::from_toml_str(&text, &root().join("scenarios/paper.toml"), |p| {
+        plant_emulator::mission::Mission::load(p)
+    })
+}
+
+const EXTRA_IFE: &str = r#"
+[[fmu]]
+path = "load.fmu"
+replaces = "none"
+channel = "ife"
+step_s = 0.005
+[fmu.inputs]
+v = "channel_voltage_v"
+[fmu.outputs]
+p = "channel_power_w"
+"#;
+
+static STEPS: AtomicU64 = AtomicU64::new(0);
+
+/// A 700 W resistive load at 270 V; fails from `fail_at_s` on.
+struct Load {
+    fail_at_s: f64,
+}
+
+impl ExternalModel for Load {
+    fn do_step(
+        &mut self,
+        t_s: f64,
+        _h_s: f64,
+        u: &[f64],
+        y: &mut [f64],
+    ) -> Result<(), ExternalStepError> {
+        STEPS.fetch_add(1, Ordering::Relaxed);
+        if t_s >= self.fail_at_s {
+            return Err(ExternalStepError {
+                message: "load.fmu: doStep failed".into(),
+            });
+        }
+        y[0] = 700.0 * (u[0] / 270.0).powi(2);
+        Ok(())
+    }
+}
+
+#[derive(Debug)]
+struct Host {
+    fail_at_s: f64,
+}
+
+impl ExternalHost for Host {
+    fn instantiate(
+        &self,
+        block: &FmuBlock,
+        _start_s: f64,
+    ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError> {
+        Ok((
+            Box::new(Load {
+                fail_at_s: self.fail_at_s,
+            }),
+            vec![0.0; block.outputs.len()],
+        ))
+    }
+}
+
+static HOST: Host = Host {
+    fail_at_s: f64::INFINITY,
+};
+static FAILING: Host = Host { fail_at_s: 151.0 };
+
+#[test]
+fn an_added_load_shows_on_its_channel_and_its_sspc_switches_it() {
+    let scen = scenario(EXTRA_IFE).unwrap();
+    assert_eq!(scen.fmu[0].step_frames, 5);
+    let base = Scenario::load(root().join("scenarios/paper.toml")).unwrap();
+    let mut with = Plant::new(&scen);
+    let mut without = Plant::new(&base);
+    with.trim().unwrap();
+    without.trim().unwrap();
+    with.attach_externals(&HOST).unwrap();
+    let mut cmd = Commands::default();
+    for _ in 0..200 {
+        with.step_frame(&cmd);
+        without.step_frame(&cmd);
+    }
+    let extra_kw = with.measurements().channels[ch::IFE].power_kw
+        - without.measurements().channels[ch::IFE].power_kw;
+    assert!((extra_kw - 0.7).abs() < 0.01, "extra {extra_kw} kW");
+    // the SSPC switches the channel off: the built-in and the added load both go
+    cmd.supply_fraction[ch::IFE] = 0.0;
+    for _ in 0..50 {
+        with.step_frame(&cmd);
+    }
+    assert_eq!(with.measurements().channels[ch::IFE].power_kw, 0.0);
+    assert!(with.external_error().is_none());
+}
+
+#[test]
+fn the_step_period_is_honoured() {
+    let scen = scenario(EXTRA_IFE).unwrap();
+    let mut p = Plant::new(&scen);
+    p.trim().unwrap();
+    p.attach_externals(&HOST).unwrap();
+    let before = STEPS.load(Ordering::Relaxed);
+    for _ in 0..100 {
+        p.step_frame(&Commands::default());
+    }
+    // other tests step the same counter in parallel: at least our 20 steps (100 ms / 5 ms)
+    assert!(STEPS.load(Ordering::Relaxed) - before >= 20);
+}
+
+#[test]
+fn a_replaced_ecs_is_not_stepped_and_its_power_is_the_models() {
+    let blocks = r#"
+[[fmu]]
+path = "ecs.fmu"
+replaces = "ecs"
+channel = "ecs"
+step_s = 0.01
+[fmu.inputs]
+v = "channel_voltage_v"
+[fmu.outputs]
+p = "channel_power_w"
+"#;
+    let scen = scenario(blocks).unwrap();
+    let mut p = Plant::new(&scen);
+    p.trim().unwrap();
+    p.attach_externals(&HOST).unwrap();
+    for _ in 0..500 {
+        p.step_frame(&Commands::default());
+    }
+    let m = p.measurements();
+    assert!((m.channels[ch::ECS].power_kw - 0.7).abs() < 0.01);
+    assert_eq!(m.ecs.power_kw, m.channels[ch::ECS].power_kw);
+    // the cabin gets the ideal supply: full nominal flow
+    assert_eq!(m.ecs.outlet_mass_flow_kg_s, 0.63);
+}
+
+#[test]
+fn a_failed_step_ends_the_run_with_the_trace_so_far() {
+    let scen = scenario(EXTRA_IFE).unwrap();
+    let o = RunOptions {
+        init: Init::Trim,
+        until_s: Some(155.0),
+        externals: Some(&FAILING),
+        ..RunOptions::default()
+    };
+    let mut ems = plant_emulator::ports::NoEms;
+    match run_scenario(&scen, &mut ems, &o) {
+        Err(RunError::ExternalStep { error, partial }) => {
+            assert_eq!(error.message, "load.fmu: doStep failed");
+            let last = partial.trace.last().unwrap();
+            assert!(
+                (150.9..151.01).contains(&last[0]),
+                "last row at {}",
+                last[0]
+            );
+        }
+        other => panic!("expected a step error, got {:?}", other.map(|r| r.meta)),
+    }
+}
+
+#[test]
+fn blocks_without_a_host_are_refused() {
+    let scen = scenario(EXTRA_IFE).unwrap();
+    let o = RunOptions {
+        init: Init::Trim,
+        until_s: Some(151.0),
+        ..RunOptions::default()
+    };
+    let r = run_scenario(&scen, &mut plant_emulator::ports::NoEms, &o);
+    assert!(matches!(r, Err(RunError::NoExternalHost)));
+}
+
+#[test]
+fn bad_blocks_are_one_line_errors_naming_the_field() {
+    let cases = [
+        ("channel = \"ife\"", "channel = \"IFE\"", "fmu[0].channel"),
+        ("step_s = 0.005", "step_s = 0.0015", "fmu[0].step_s"),
+        (
+            "replaces = \"none\"",
+            "replaces = \"ips\"",
+            "fmu[0].replaces",
+        ),
+        (
+            "v = \"channel_voltage_v\"",
+            "v = \"voltage\"",
+            "fmu[0].inputs.v",
+        ),
+        (
+            "p = \"channel_power_w\"",
+            "p = \"ecs_outlet_temp_c\"",
+            "fmu[0].outputs.p",
+        ),
+    ];
+    for (from, to, field) in cases {
+        let e = scenario(&EXTRA_IFE.replace(from, to))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&format!("field `{field}`")), "{to}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+}

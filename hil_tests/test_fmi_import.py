@@ -248,3 +248,55 @@ def test_an_fmu_error_during_a_step_is_exit_1_with_the_trace_so_far(aea_bin, fmu
     got = rows(tmp_path)
     last_t = float(got[-1]["t_s"])
     assert TEST_START_S < last_t <= 151.0 + 1e-6, last_t
+
+
+# ---- an FMU none of us wrote the binary of: pythonfmu's (FMI 2.0, embeds Python) ----
+
+
+def _libpython():
+    """The shared libpython of this interpreter (pythonfmu's binary expects the
+    importing process to provide its symbols)."""
+    import os
+    import sysconfig
+
+    path = os.path.join(sysconfig.get_config_var("LIBDIR") or "", sysconfig.get_config_var("INSTSONAME") or "")
+    if ".so" not in path or not os.path.exists(path):
+        pytest.skip(f"this Python has no shared libpython ({path!r})")
+    return path
+
+
+@pytest.fixture(scope="module")
+def python_fmu(tmp_path_factory):
+    import sys
+
+    d = tmp_path_factory.mktemp("pyfmu")
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(REPO / "hil_tests" / "fmus" / "partner_load.py"), "-d", str(d)],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    return d / "PartnerLoad.fmu"
+
+
+def test_a_pythonfmu_fmu_runs_in_the_rig_with_its_interpreter_preloaded(aea_bin, python_fmu, baseline, tmp_path):
+    import os
+
+    d = python_fmu.parent
+    scen = scenario(d, "py", block(python_fmu.name, params={"p_nominal_w": 500.0}))
+    # without the interpreter in the process: a clear load error before the run, exit 2
+    r = simulate(aea_bin, scen, tmp_path / "bare", "--ems", "off")
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "PartnerLoad.fmu: binaries/linux64/PartnerLoad.so" in r.stderr and "undefined symbol" in r.stderr
+    env = dict(os.environ, LD_PRELOAD=_libpython())
+    r = subprocess.run(
+        [str(aea_bin), "simulate", str(scen), "--init", "trim", "--until", "152", "--ems", "off", "--out", str(tmp_path / "py")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    got = rows(tmp_path / "py")
+    for a, b in list(zip(got, baseline))[1:]:
+        assert abs(float(a["ife_power_kw"]) - float(b["ife_power_kw"]) - 0.5) < 0.01, a["t_s"]

@@ -220,6 +220,9 @@ pub(crate) struct Slot {
     pub(crate) t_out_c: Option<f64>,
     /// The model failed: its outputs are held, it is not stepped again.
     pub(crate) failed: bool,
+    /// The frame the model was initialised at: communication points are every
+    /// `step_frames` from there (the first `doStep` starts at the model's start time).
+    pub(crate) start_frame: u64,
 }
 
 impl std::fmt::Debug for Slot {
@@ -245,7 +248,14 @@ impl Slot {
             flow_kg_s: None,
             t_out_c: None,
             failed: false,
+            start_frame: 0,
         }
+    }
+
+    /// A communication point at the start of frame `f`.
+    #[inline]
+    pub(crate) fn due(&self, f: u64) -> bool {
+        f >= self.start_frame && (f - self.start_frame).is_multiple_of(self.block.step_frames)
     }
 
     /// Takes the outputs in `y` into the ports.

@@ -223,3 +223,56 @@ fn bad_blocks_are_one_line_errors_naming_the_field() {
         assert_eq!(e.lines().count(), 1, "{e}");
     }
 }
+
+/// Records the communication points it is called at.
+struct Recorder;
+
+static POINTS: std::sync::Mutex<Vec<f64>> = std::sync::Mutex::new(Vec::new());
+
+impl ExternalModel for Recorder {
+    fn do_step(
+        &mut self,
+        t_s: f64,
+        _h_s: f64,
+        _u: &[f64],
+        y: &mut [f64],
+    ) -> Result<(), ExternalStepError> {
+        POINTS.lock().unwrap().push(t_s);
+        y[0] = 0.0;
+        Ok(())
+    }
+}
+
+#[derive(Debug)]
+struct RecorderHost;
+
+impl ExternalHost for RecorderHost {
+    fn instantiate(
+        &self,
+        _block: &FmuBlock,
+        start_s: f64,
+    ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError> {
+        POINTS.lock().unwrap().push(start_s);
+        Ok((Box::new(Recorder), vec![0.0]))
+    }
+}
+
+static RECORDER: RecorderHost = RecorderHost;
+
+#[test]
+fn communication_points_start_at_the_models_start_time() {
+    // 7 ms does not divide the trim's start frame (150 000): the points count from it
+    let scen = scenario(&EXTRA_IFE.replace("step_s = 0.005", "step_s = 0.007")).unwrap();
+    let mut p = Plant::new(&scen);
+    p.trim().unwrap();
+    p.attach_externals(&RECORDER).unwrap();
+    for _ in 0..15 {
+        p.step_frame(&Commands::default());
+    }
+    let pts = POINTS.lock().unwrap().clone();
+    let want = [150.0, 150.0, 150.007, 150.014];
+    assert_eq!(pts.len(), want.len(), "{pts:?}");
+    for (a, b) in pts.iter().zip(want) {
+        assert!((a - b).abs() < 1e-9, "{pts:?}");
+    }
+}

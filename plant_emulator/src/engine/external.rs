@@ -18,7 +18,9 @@ impl Plant {
         host: &dyn ExternalHost,
     ) -> Result<(), ExternalInstantiateError> {
         let t0 = self.t_s;
+        let f0 = self.frame;
         for slot in self.slots.iter_mut() {
+            slot.start_frame = f0;
             let (model, y0) = host.instantiate(&slot.block, t0)?;
             if y0.len() == slot.y.len() {
                 slot.y.copy_from_slice(&y0);
@@ -45,9 +47,7 @@ impl Plant {
     /// A slot is due at the start of frame `f`.
     #[inline]
     pub(super) fn externals_due(&self, f: u64) -> bool {
-        self.slots
-            .iter()
-            .any(|s| f.is_multiple_of(s.block.step_frames))
+        self.slots.iter().any(|s| s.due(f))
     }
 
     /// Steps the slots due this frame with the signals at the end of the last frame;
@@ -59,7 +59,7 @@ impl Plant {
         let m = &self.meas;
         let mut changed = false;
         for (i, slot) in self.slots.iter_mut().enumerate() {
-            if slot.failed || !f.is_multiple_of(slot.block.step_frames) {
+            if slot.failed || !slot.due(f) {
                 continue;
             }
             let c = &m.channels[slot.block.channel];

@@ -108,7 +108,8 @@ impl Plant {
     /// Adds the external power to the channels' constant-power parts and, with the
     /// ECS replaced, takes the built-in ECS's power off its channel and gives the cabin
     /// the replacement's supply air: its outlet ports if it has them, else the full
-    /// nominal flow at the cabin controller's target temperature (an ideal supply).
+    /// nominal flow at the cabin controller's target temperature while the ECS channel
+    /// is supplied (an ideal supply), none while it is not.
     pub(super) fn apply_externals(&self, s: &mut Signals) {
         if self.ecs_replaced {
             s.p_const[ch::ECS] = 0.0;
@@ -119,7 +120,13 @@ impl Plant {
                 .iter()
                 .find(|sl| sl.block.replaces == crate::external::Replaces::Ecs);
             let (flow, t_c) = slot.map_or((None, None), |sl| (sl.flow_kg_s, sl.t_out_c));
-            s.ecs.flow_kg_s = flow.unwrap_or(ecs::M_FULL_KG_S);
+            // the ideal supply blows only while the ECS channel is supplied
+            let ideal = if self.sspc[ch::ECS].frac > 0.0 {
+                ecs::M_FULL_KG_S
+            } else {
+                0.0
+            };
+            s.ecs.flow_kg_s = flow.unwrap_or(ideal);
             s.ecs.t_out_k = t_c.map_or(s.t_target_k, |c| c + 273.15);
         }
         for k in 0..N_CHANNELS {

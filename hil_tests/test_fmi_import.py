@@ -87,8 +87,9 @@ def test_an_extra_load_shows_on_its_channel(aea_bin, fmus, baseline, tmp_path, f
     assert "FMU doStep: 200 calls" in r.stderr, r.stderr  # 2 s at 10 ms
     got = rows(tmp_path)
     assert len(got) == len(baseline)
-    # from the first communication step on, the IFE channel carries the FMU's 0.7 kW more
-    for a, b in list(zip(got, baseline))[1:]:
+    # from the start (initialised with the plant's signals), the IFE channel carries the
+    # FMU's 0.7 kW more
+    for a, b in zip(got, baseline):
         extra = float(a["ife_power_kw"]) - float(b["ife_power_kw"])
         assert abs(extra - EXTRA_W / 1e3) < 0.01, (a["t_s"], extra)
         # the total goes up by the same power (within the bus's droop)
@@ -142,9 +143,9 @@ def test_a_partner_ecs_replaces_the_built_in_one(aea_bin, fmus, tmp_path, fmi):
     r = simulate(aea_bin, scen, tmp_path, "--ems", "on", until=160.0)
     assert r.returncode == 0, r.stderr[-2000:]
     got = rows(tmp_path)
-    assert float(got[0]["ecs_power_kw"]) == 0.0  # the FMU starts from its initial output
-    late = got[len(got) // 2 :]  # 5 s on: ten lags settled
-    for x in late:
+    # initialised with the plant's signals at the start (inputs set in initialisation
+    # mode): no start-up transient, the lag has nothing to settle
+    for x in got:
         mode = float(x["ecs_mode_cmd"])
         want = 40.0 * (1 - 0.15 * mode) * (float(x["ecs_voltage_v"]) / 270.0) ** 2
         assert abs(float(x["ecs_power_kw"]) - want) < 0.05 * want, (x["t_s"], x["ecs_power_kw"], want)

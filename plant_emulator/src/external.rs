@@ -199,12 +199,14 @@ pub trait ExternalModel: Send {
 
 /// What makes an [`ExternalModel`] of a block (the FMU host).
 pub trait ExternalHost: Sync + std::fmt::Debug {
-    /// Loads the unit of `block`, sets its parameters, initialises it at `start_s` and
+    /// Loads the unit of `block`, sets its parameters and its inputs (`inputs`, the
+    /// plant signals at `start_s`, block input order), initialises it at `start_s` and
     /// returns it with its outputs after initialisation (block output order).
     fn instantiate(
         &self,
         block: &FmuBlock,
         start_s: f64,
+        inputs: &[f64],
     ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError>;
 }
 

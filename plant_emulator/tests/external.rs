@@ -75,6 +75,7 @@ impl ExternalHost for Host {
         &self,
         block: &FmuBlock,
         _start_s: f64,
+        _inputs: &[f64],
     ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError> {
         Ok((
             Box::new(Load {
@@ -251,6 +252,7 @@ impl ExternalHost for RecorderHost {
         &self,
         _block: &FmuBlock,
         start_s: f64,
+        _inputs: &[f64],
     ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError> {
         POINTS.lock().unwrap().push(start_s);
         Ok((Box::new(Recorder), vec![0.0]))

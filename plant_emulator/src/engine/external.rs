@@ -19,9 +19,11 @@ impl Plant {
     ) -> Result<(), ExternalInstantiateError> {
         let t0 = self.t_s;
         let f0 = self.frame;
+        let cmd = self.last_cmd;
         for slot in self.slots.iter_mut() {
             slot.start_frame = f0;
-            let (model, y0) = host.instantiate(&slot.block, t0)?;
+            gather_inputs(slot, &self.meas, &cmd);
+            let (model, y0) = host.instantiate(&slot.block, t0, &slot.u)?;
             if y0.len() == slot.y.len() {
                 slot.y.copy_from_slice(&y0);
                 slot.apply_outputs();
@@ -62,21 +64,7 @@ impl Plant {
             if slot.failed || !slot.due(f) {
                 continue;
             }
-            let c = &m.channels[slot.block.channel];
-            for (k, (_, sig)) in slot.block.inputs.iter().enumerate() {
-                slot.u[k] = match sig {
-                    PlantSignal::ChannelVoltageV => c.voltage_v,
-                    PlantSignal::ChannelSupplyFraction => c.supply_fraction,
-                    PlantSignal::BusVoltageV => m.gen_voltage_v,
-                    PlantSignal::EcsModeCmd => f64::from(cmd.ecs_mode.min(4)),
-                    PlantSignal::EcsTargetTempC => m.ecs.target_temp_c,
-                    PlantSignal::CabinTempC => m.cabin.cabin_temp_c,
-                    PlantSignal::CabinTempRefC => m.cabin.temp_ref_c,
-                    PlantSignal::OatK => m.flight.oat_k,
-                    PlantSignal::AltitudeM => m.flight.altitude_m,
-                    PlantSignal::TasMps => m.flight.tas_mps,
-                };
-            }
+            gather_inputs(slot, m, cmd);
             let before = (slot.power_w, slot.flow_kg_s, slot.t_out_c);
             let h = slot.block.step_frames as f64 * super::FRAME_S;
             let res = match slot.model.as_mut() {
@@ -132,5 +120,25 @@ impl Plant {
         for k in 0..N_CHANNELS {
             s.p_const[k] += self.ext_p_w[k];
         }
+    }
+}
+
+/// The plant signals of a slot's inputs, from the measurements at the end of the last
+/// frame and the commands in force, into its input buffer.
+fn gather_inputs(slot: &mut crate::external::Slot, m: &crate::ports::Measurements, cmd: &Commands) {
+    let c = &m.channels[slot.block.channel];
+    for (k, (_, sig)) in slot.block.inputs.iter().enumerate() {
+        slot.u[k] = match sig {
+            PlantSignal::ChannelVoltageV => c.voltage_v,
+            PlantSignal::ChannelSupplyFraction => c.supply_fraction,
+            PlantSignal::BusVoltageV => m.gen_voltage_v,
+            PlantSignal::EcsModeCmd => f64::from(cmd.ecs_mode.min(4)),
+            PlantSignal::EcsTargetTempC => m.ecs.target_temp_c,
+            PlantSignal::CabinTempC => m.cabin.cabin_temp_c,
+            PlantSignal::CabinTempRefC => m.cabin.temp_ref_c,
+            PlantSignal::OatK => m.flight.oat_k,
+            PlantSignal::AltitudeM => m.flight.altitude_m,
+            PlantSignal::TasMps => m.flight.tas_mps,
+        };
     }
 }

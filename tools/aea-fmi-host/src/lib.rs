@@ -214,7 +214,11 @@ impl Unpacked {
 
     /// Instantiates, sets the parameters, initialises at `start_s`; the model and its
     /// outputs after initialisation.
-    fn instantiate(self, start_s: f64) -> Result<(FmuModel, Vec<f64>), FmuLoadError> {
+    fn instantiate(
+        self,
+        start_s: f64,
+        inputs: &[f64],
+    ) -> Result<(FmuModel, Vec<f64>), FmuLoadError> {
         let so = self.dir.path().join(self.md.binary_path(&self.identifier));
         let res = self.dir.path().join("resources");
         let file = self.file.clone();
@@ -260,6 +264,12 @@ impl Unpacked {
         let s = api.enter_init(start_s);
         if s > 1 {
             return Err(fail(&*api, "EnterInitializationMode", String::new(), s));
+        }
+        if !self.in_vr.is_empty() && inputs.len() == self.in_vr.len() {
+            let s = api.set_f64(&self.in_vr, inputs);
+            if s > 1 {
+                return Err(fail(&*api, "set inputs", String::new(), s));
+            }
         }
         let s = api.exit_init();
         if s > 1 {
@@ -343,12 +353,13 @@ impl ExternalHost for FmiHost {
         &self,
         block: &FmuBlock,
         start_s: f64,
+        inputs: &[f64],
     ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError> {
         let err = |e: FmuLoadError| ExternalInstantiateError {
             message: e.to_string(),
         };
         let (m, y0) = Unpacked::open(block)
-            .and_then(|u| u.instantiate(start_s))
+            .and_then(|u| u.instantiate(start_s, inputs))
             .map_err(err)?;
         Ok((Box::new(m), y0))
     }

@@ -42,7 +42,7 @@ fn both_versions_step_without_allocating_and_fail_with_the_fmus_message() {
                 ("fail_at_s", ParamValue::Integer(2)),
             ],
         );
-        let (mut m, y0) = HOST.instantiate(&b, 0.0).unwrap();
+        let (mut m, y0) = HOST.instantiate(&b, 0.0, &[0.0, 0.0]).unwrap();
         assert_eq!(y0, vec![0.0], "FMI {fmi}: no supply at initialisation");
         let mut y = [0.0];
         m.do_step(0.0, 0.01, &[270.0, 0.0], &mut y).unwrap();

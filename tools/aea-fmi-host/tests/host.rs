@@ -11,7 +11,12 @@ use plant_emulator::external::{ExternalHost, FmuBlock, ParamValue};
 fn load_errors_name_the_file_and_the_variable() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = build(dir.path(), 3, ", name='v3'");
-    let err = |b: FmuBlock| HOST.instantiate(&b, 0.0).err().unwrap().message;
+    let err = |b: FmuBlock| {
+        HOST.instantiate(&b, 0.0, &[0.0, 0.0])
+            .err()
+            .unwrap()
+            .message
+    };
     let mut b = block(fmu.clone(), vec![]);
     b.inputs[0].0 = "nope".into();
     assert_eq!(

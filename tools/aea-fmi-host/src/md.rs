@@ -92,7 +92,15 @@ impl ModelDescription {
                         .unwrap_or_default();
                     (t, n)
                 }
-                FmiVersion::V3 => (n.tag_name().name().to_string(), n),
+                FmiVersion::V3 => {
+                    // an array variable (FMI 3.0 <Dimension>): the rig connects scalars only
+                    let t = n.tag_name().name();
+                    if n.children().any(|c| c.has_tag_name("Dimension")) {
+                        (format!("{t} array"), n)
+                    } else {
+                        (t.to_string(), n)
+                    }
+                }
             };
             let name = node
                 .attribute("name")
@@ -149,7 +157,9 @@ mod tests {
         assert_eq!(md.binary_path("m2"), "binaries/linux64/m2.so");
         let v3 = r#"<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="{1}">
           <ModelExchange modelIdentifier="m3"/>
-          <ModelVariables><Float64 name="y" valueReference="3" causality="output"/></ModelVariables>
+          <ModelVariables><Float64 name="y" valueReference="3" causality="output"/>
+            <Float64 name="a" valueReference="4" causality="input"><Dimension start="3"/></Float64>
+          </ModelVariables>
           </fmiModelDescription>"#;
         let md = ModelDescription::parse(v3, "b.fmu").unwrap();
         assert_eq!(md.version, FmiVersion::V3);

@@ -278,3 +278,58 @@ fn communication_points_start_at_the_models_start_time() {
         assert!((a - b).abs() < 1e-9, "{pts:?}");
     }
 }
+
+/// Returns its time since the start, in kW-scale-free units: `1000 (t + h - t0)` W.
+struct Clock {
+    t0: f64,
+}
+
+impl ExternalModel for Clock {
+    fn do_step(
+        &mut self,
+        t_s: f64,
+        h_s: f64,
+        _u: &[f64],
+        y: &mut [f64],
+    ) -> Result<(), ExternalStepError> {
+        y[0] = 1000.0 * (t_s + h_s - self.t0);
+        Ok(())
+    }
+}
+
+#[derive(Debug)]
+struct ClockHost;
+
+impl ExternalHost for ClockHost {
+    fn instantiate(
+        &self,
+        _block: &FmuBlock,
+        start_s: f64,
+        _inputs: &[f64],
+    ) -> Result<(Box<dyn ExternalModel>, Vec<f64>), ExternalInstantiateError> {
+        Ok((Box::new(Clock { t0: start_s }), vec![0.0]))
+    }
+}
+
+static CLOCK: ClockHost = ClockHost;
+
+#[test]
+fn the_plant_uses_the_fmus_values_of_the_last_communication_point() {
+    let scen = scenario(EXTRA_IFE).unwrap();
+    let base = Scenario::load(root().join("scenarios/paper.toml")).unwrap();
+    let mut with = Plant::new(&scen);
+    let mut without = Plant::new(&base);
+    with.trim().unwrap();
+    without.trim().unwrap();
+    with.attach_externals(&CLOCK).unwrap();
+    // frames 0..=25 after the start: the one at 25 ms is the 6th communication point
+    for _ in 0..26 {
+        with.step_frame(&Commands::default());
+        without.step_frame(&Commands::default());
+    }
+    let extra_w = 1e3
+        * (with.measurements().channels[ch::IFE].power_kw
+            - without.measurements().channels[ch::IFE].power_kw);
+    // in force at t0 + 25 ms: the FMU's value for t0 + 25 ms (25 W), not for t0 + 30 ms
+    assert!((extra_w - 25.0).abs() < 1.0, "{extra_w} W");
+}

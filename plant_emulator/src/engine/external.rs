@@ -52,9 +52,12 @@ impl Plant {
         self.slots.iter().any(|s| s.due(f))
     }
 
-    /// Steps the slots due this frame with the signals at the end of the last frame;
-    /// `true` when a channel's external power changed. Allocation-free (the buffers
-    /// are the slots' own).
+    /// At a slot's communication point `t`: puts the outputs of its last step (its
+    /// values at `t`) in force, then sets its inputs from the signals at the end of the
+    /// last frame (the plant at `t`) and steps it to `t + step_s`; those outputs come
+    /// into force at the next point (each side uses the other's values of the last
+    /// point: Jacobi co-simulation). `true` when a channel's external power changed.
+    /// Allocation-free (the buffers are the slots' own).
     pub(super) fn step_externals(&mut self, cmd: &Commands) -> bool {
         let f = self.frame;
         let t = self.t_s;
@@ -64,8 +67,10 @@ impl Plant {
             if slot.failed || !slot.due(f) {
                 continue;
             }
-            gather_inputs(slot, m, cmd);
             let before = (slot.power_w, slot.flow_kg_s, slot.t_out_c);
+            slot.apply_outputs();
+            changed |= before != (slot.power_w, slot.flow_kg_s, slot.t_out_c);
+            gather_inputs(slot, m, cmd);
             let h = slot.block.step_frames as f64 * super::FRAME_S;
             let res = match slot.model.as_mut() {
                 Some(model) => model.do_step(t, h, &slot.u, &mut slot.y),
@@ -76,16 +81,12 @@ impl Plant {
                     ),
                 }),
             };
-            match res {
-                Ok(()) => slot.apply_outputs(),
-                Err(e) => {
-                    slot.failed = true;
-                    if self.ext_error.is_none() {
-                        self.ext_error = Some(e);
-                    }
+            if let Err(e) = res {
+                slot.failed = true;
+                if self.ext_error.is_none() {
+                    self.ext_error = Some(e);
                 }
             }
-            changed |= before != (slot.power_w, slot.flow_kg_s, slot.t_out_c);
         }
         if changed {
             self.ext_p_w = crate::external::channel_power_w(&self.slots);

@@ -176,6 +176,7 @@ def test_lockstep_run_equals_simulate(aea_bin, fmus, tmp_path):
     assert float(a[-1]["ife_power_kw"]) > 1.6  # built-in 1 kW + the FMU's 0.7 kW
 
 
+@pytest.mark.realtime
 def test_a_short_realtime_run_times_do_step_as_its_own_phase(aea_bin, fmus, tmp_path):
     fm, d = fmus
     scen = scenario(d, "rt", block(fm[3].name))

@@ -210,6 +210,8 @@ struct RawScenario {
     ems: EmsConfig,
     #[serde(default)]
     events: Vec<toml::Spanned<crate::events::RawEvent>>,
+    #[serde(default)]
+    fmu: Vec<crate::external::RawFmu>,
 }
 
 /// A loaded scenario: configuration plus its mission profile.
@@ -237,6 +239,8 @@ pub struct Scenario {
     pub mission: Mission,
     /// The event schedule (`[[events]]`), sorted by time: applied by the plant.
     pub events: Vec<crate::events::Event>,
+    /// Co-simulation units put into the plant (`[[fmu]]`, docs/fmi.md).
+    pub fmu: Vec<crate::external::FmuBlock>,
 }
 
 /// Why a scenario could not be loaded. Each message names the file, the field and what was expected.
@@ -323,7 +327,9 @@ impl Scenario {
             file: file.clone(),
             message: e.message().trim().to_string() + &span_note(text, e.span()),
         })?;
-        let mission_path = path.parent().unwrap_or(Path::new(".")).join(&raw.mission);
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mission_path = dir.join(&raw.mission);
+        let fmu = crate::external::blocks(raw.fmu, &file, dir)?;
         let mission = load_mission(&mission_path)?;
         let end_s = mission.points().last().map_or(0.0, |p| p.t_s);
         let raw_events: Vec<_> = raw.events.iter().map(|e| e.get_ref()).collect();
@@ -350,6 +356,7 @@ impl Scenario {
             ems: raw.ems,
             mission,
             events,
+            fmu,
         };
         scen.validate(&file)?;
         Ok(scen)

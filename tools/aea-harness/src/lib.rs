@@ -30,6 +30,7 @@ pub mod plots;
 pub mod recorder;
 pub mod report;
 pub mod rig;
+mod rig_checks;
 pub mod run_report;
 pub mod simulate;
 pub mod summary;

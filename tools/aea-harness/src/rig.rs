@@ -116,46 +116,9 @@ const PLANT_RESTART_WAIT: Duration = Duration::from_secs(30);
 pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
     let scen = &cfg.scenario;
     let test_start_s = scen.test_start_s();
-    if let Some(u) = cfg.until_s
-        && !(u.is_finite() && u > test_start_s)
-    {
-        return Err(HarnessError::bad_input(format!(
-            "--until {u}: expected an absolute time after the test start ({test_start_s} s)"
-        )));
-    }
-    if let Some(s) = &cfg.strategy {
-        aea_rig::inproc::firmware_config(&scen.ems, Some(s))
-            .map_err(|e| HarnessError::bad_input(format!("--strategy: {e}")))?;
-    }
-    if cfg.keep_going && cfg.mode == RigMode::Lockstep {
-        return Err(HarnessError::bad_input(
-            "--keep-going: expected --mode realtime (a lock-step rig stops with any of its nodes)",
-        ));
-    }
-    crate::view::check_address(cfg.view.as_deref())?;
+    crate::rig_checks::check_config(cfg)?;
     let out = &cfg.out;
-    std::fs::create_dir_all(out)
-        .map_err(|e| HarnessError::failed(format!("{}: {e}", out.display())))?;
-    for stale in [
-        "summary.json",
-        "plant.json",
-        "hub.json",
-        "ems.json",
-        "rig.json",
-        "trace.csv",
-        "can.log",
-        "can.blf",
-        "can.asc",
-        "run.mf4",
-        "power.png",
-        "cabin.png",
-        "timing.png",
-        crate::run_report::REPORT_FILE,
-        crate::run_report::BASELINE_TRACE_FILE,
-        crate::run_report::CYCLICTEST_FILE,
-    ] {
-        let _ = std::fs::remove_file(out.join(stale));
-    }
+    crate::rig_checks::clear_stale(out)?;
     let shm = format!("run{}", std::process::id());
     let lockstep = cfg.mode == RigMode::Lockstep;
     // SAFETY: the handler only stores to an atomic (async-signal-safe).

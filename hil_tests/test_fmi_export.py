@@ -337,3 +337,53 @@ def test_an_fmu_error_is_a_status_and_a_logged_line(fmus, version, capfd):
         s.fmu.doStep(0.0, 0.0015)
     assert "whole number of 1 ms frames" in capfd.readouterr().out
     s.fmu.freeInstance()
+
+
+@pytest.fixture(scope="module")
+def simulated_dir(aea_bin, tmp_path_factory):
+    """The run directory of `aea simulate` with the EMS up to UNTIL_S (built-in plant)."""
+    out = tmp_path_factory.mktemp("sim_builtin")
+    run_simulate(aea_bin, out, "on", UNTIL_S)
+    return out
+
+
+@pytest.mark.parametrize("version", [3, 2])
+def test_simulate_with_the_exported_plant_imported_reproduces_the_built_in_run(
+        aea_bin, fmus, simulated_dir, tmp_path, version):
+    """`aea simulate --plant-fmu`: the exported plant FMU in place of the built-in models,
+    the EMS in the loop as always: trace.csv (EMS run) and trace_no_ems.csv (baseline) are
+    the built-in run's byte for byte, and every deterministic summary figure is equal.
+    FMI 3.0 over the whole make-test window, FMI 2.0 over its first 20 s of test."""
+    until = UNTIL_S if version == 3 else TEST_START_S + 20
+    ref = simulated_dir
+    if version == 2:
+        ref = tmp_path / "ref"
+        run_simulate(aea_bin, ref, "on", until)
+    out = tmp_path / "imported"
+    r = subprocess.run(
+        [str(aea_bin), "simulate", str(SCENARIO), "--until", str(until), "--plant-fmu",
+         str(fmus[("plant", version)]), "--out", str(out)],
+        capture_output=True, text=True, cwd=REPO, timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    for f in ("trace.csv", "trace_no_ems.csv"):
+        assert (out / f).read_bytes() == (ref / f).read_bytes(), f
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (ref, out))
+    clock = {"wall_s", "cpu_s", "realtime_factor", "realtime_factor_cpu"}
+    assert {k: v for k, v in a.items() if k not in clock} == {k: v for k, v in b.items() if k not in clock}
+    assert b["test_frames"] == round((until - TEST_START_S) / FRAME_S)  # not an empty run
+
+
+def test_a_plant_fmu_without_the_plants_variables_is_refused(aea_bin, fmus, tmp_path):
+    """The EMS FMU is no plant: exit 2, one line naming the file and the first missing
+    variable, before anything runs; and the plant FMU starts at t = 0 (no --init trim)."""
+    ems = fmus[("ems", 3)]
+    r = subprocess.run([str(aea_bin), "simulate", str(SCENARIO), "--plant-fmu", str(ems),
+                        "--out", str(tmp_path / "x")], capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(ems) in lines[0] and "variable `" in lines[0], lines
+    r = subprocess.run([str(aea_bin), "simulate", str(SCENARIO), "--init", "trim", "--plant-fmu",
+                        str(fmus[("plant", 3)]), "--out", str(tmp_path / "y")],
+                       capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert r.returncode == 2 and "--init settle" in r.stderr, r.stderr

@@ -13,7 +13,7 @@
 
 use crate::engine::{FRAME_S, Plant, Solver, TrimError};
 use crate::external::{ExternalHost, ExternalInstantiateError, ExternalStepError};
-use crate::ports::{Commands, Controller};
+use crate::ports::{Commands, Controller, Measurements};
 use crate::record::stats::{TestFigures, TestStats};
 use crate::record::trace::{self, Row};
 use crate::scenario::Scenario;
@@ -161,6 +161,87 @@ pub fn run_scenario(
     if plant.external_slots() > 0 {
         plant.attach_externals(opts.externals.ok_or(RunError::NoExternalHost)?)?;
     }
+    run_frames(&mut plant, scen, ctrl, opts, trim_residual, (start, cpu0))
+}
+
+/// A plant that runs in 1 ms frames: the built-in [`Plant`], or a whole plant from
+/// elsewhere (an imported plant FMU, `aea simulate --plant-fmu`).
+pub trait FramePlant {
+    /// Frames completed.
+    fn frame(&self) -> u64;
+    /// Time at the end of the last frame, s.
+    fn t_s(&self) -> f64;
+    /// Measurements at the end of the last frame.
+    fn measurements(&self) -> &Measurements;
+    /// One 1 ms frame with `cmd`.
+    fn step_frame(&mut self, cmd: &Commands);
+    /// The first failed step, if any: the run ends there.
+    fn step_error(&self) -> Option<&ExternalStepError>;
+    /// ode23 (steps, rejected, evaluations), zero for a fixed-step plant.
+    fn ode_stats(&self) -> (u64, u64, u64) {
+        (0, 0, 0)
+    }
+}
+
+impl FramePlant for Plant {
+    fn frame(&self) -> u64 {
+        Plant::frame(self)
+    }
+    fn t_s(&self) -> f64 {
+        Plant::t_s(self)
+    }
+    fn measurements(&self) -> &Measurements {
+        Plant::measurements(self)
+    }
+    fn step_frame(&mut self, cmd: &Commands) {
+        Plant::step_frame(self, cmd)
+    }
+    fn step_error(&self) -> Option<&ExternalStepError> {
+        self.external_error()
+    }
+    fn ode_stats(&self) -> (u64, u64, u64) {
+        Plant::ode_stats(self)
+    }
+}
+
+/// The test run of [`run_scenario`] on a plant already at its start: `ctrl` drives it
+/// every frame until the scenario's end (or `opts.until_s`); the one accumulator of the
+/// test phase and the trace record it.
+pub fn run_with_plant(
+    plant: &mut dyn FramePlant,
+    scen: &Scenario,
+    ctrl: &mut dyn Controller,
+    opts: &RunOptions,
+) -> Result<RunResult, RunError> {
+    run_frames(
+        plant,
+        scen,
+        ctrl,
+        opts,
+        None,
+        (Instant::now(), thread_cpu_s()),
+    )
+}
+
+/// [`run_with_plant`] with the wall and CPU clocks started at `started` (the run's
+/// figures count the construction and the trim of a built-in plant too).
+fn run_frames(
+    plant: &mut dyn FramePlant,
+    scen: &Scenario,
+    ctrl: &mut dyn Controller,
+    opts: &RunOptions,
+    trim_residual: Option<f64>,
+    started: (Instant, Option<f64>),
+) -> Result<RunResult, RunError> {
+    let (start, cpu0) = started;
+    let test_start = scen.test_start_s();
+    let end = opts
+        .until_s
+        .unwrap_or(scen.timing.end_s)
+        .min(scen.timing.end_s);
+    if end <= test_start {
+        return Err(RunError::Until(end));
+    }
     let t0 = plant.t_s();
     let period = opts.trace_period_s.unwrap_or(scen.timing.trace_period_s);
     let trace_every = ((period / FRAME_S).round() as u64).max(1);
@@ -182,7 +263,7 @@ pub fn run_scenario(
             trace.push(trace::row(m, &cmd));
         }
         plant.step_frame(&cmd);
-        if plant.external_error().is_some() {
+        if plant.step_error().is_some() {
             break;
         }
         if opts.progress && f.is_multiple_of(10_000) && Instant::now() >= next_progress {
@@ -235,7 +316,7 @@ pub fn run_scenario(
         trace,
         meta,
     };
-    match plant.external_error() {
+    match plant.step_error() {
         Some(e) => Err(RunError::ExternalStep {
             error: e.clone(),
             partial: Box::new(res),

@@ -17,6 +17,12 @@ pub(crate) trait Api: Send {
     fn set_f64(&mut self, vr: &[u32], v: &[f64]) -> i32;
     /// Gets float variables.
     fn get_f64(&mut self, vr: &[u32], v: &mut [f64]) -> i32;
+    /// Sets integer variables (`Integer` / `Int32`).
+    fn set_i32(&mut self, vr: &[u32], v: &[i32]) -> i32;
+    /// Gets integer variables (`Integer` / `Int32`); Error (3) if the FMU lacks the call.
+    fn get_i32(&mut self, vr: &[u32], v: &mut [i32]) -> i32;
+    /// Gets Boolean variables; Error (3) if the FMU lacks the call.
+    fn get_bool(&mut self, vr: &[u32], v: &mut [bool]) -> i32;
     /// Sets one parameter of model-description type `ty`.
     fn set_param(&mut self, vr: u32, ty: &str, v: &ParamValue) -> i32;
     /// One communication step from `t_s` by `h_s`.

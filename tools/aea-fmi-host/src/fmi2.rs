@@ -75,6 +75,10 @@ struct Fns {
     set_boolean: unsafe extern "C" fn(Component, *const u32, usize, *const c_int) -> Status,
     set_string: unsafe extern "C" fn(Component, *const u32, usize, *const *const c_char) -> Status,
     do_step: unsafe extern "C" fn(Component, f64, f64, c_int) -> Status,
+    /// Optional here (a load FMU that only exchanges reals may leave them out; a whole
+    /// plant FMU needs them).
+    get_integer: Option<unsafe extern "C" fn(Component, *const u32, usize, *mut c_int) -> Status>,
+    get_boolean: Option<unsafe extern "C" fn(Component, *const u32, usize, *mut c_int) -> Status>,
 }
 
 /// One FMI 2.0 co-simulation instance (freed on drop, before its library).
@@ -125,6 +129,9 @@ impl Fmi2 {
             set_boolean: sym!("fmi2SetBoolean"),
             set_string: sym!("fmi2SetString"),
             do_step: sym!("fmi2DoStep"),
+            // SAFETY: as for `sym!`: fmi2GetInteger / fmi2GetBoolean's signatures.
+            get_integer: unsafe { lib.get(b"fmi2GetInteger\0") }.ok().map(|f| *f),
+            get_boolean: unsafe { lib.get(b"fmi2GetBoolean\0") }.ok().map(|f| *f),
         };
         let log = Box::new(LogSink::default());
         let callbacks = Box::new(CallbackFunctions {
@@ -173,6 +180,34 @@ impl Api for Fmi2 {
     fn get_f64(&mut self, vr: &[u32], v: &mut [f64]) -> Status {
         // SAFETY: as above.
         unsafe { (self.f.get_real)(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr()) }
+    }
+    fn set_i32(&mut self, vr: &[u32], v: &[i32]) -> Status {
+        // SAFETY: as above; c_int is i32 on every platform FMI 2.0 binaries exist for.
+        unsafe { (self.f.set_integer)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+    fn get_i32(&mut self, vr: &[u32], v: &mut [i32]) -> Status {
+        match self.f.get_integer {
+            // SAFETY: as above.
+            Some(f) => unsafe { f(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr()) },
+            None => 3,
+        }
+    }
+    fn get_bool(&mut self, vr: &[u32], v: &mut [bool]) -> Status {
+        let Some(f) = self.f.get_boolean else {
+            return 3;
+        };
+        let mut raw = [0 as c_int; 64];
+        for (r, out) in vr.chunks(64).zip(v.chunks_mut(64)) {
+            // SAFETY: as above; `raw` holds at least `r.len()` values.
+            let s = unsafe { f(self.c, r.as_ptr(), r.len(), raw.as_mut_ptr()) };
+            if s > 1 {
+                return s;
+            }
+            for (o, x) in out.iter_mut().zip(raw.iter()) {
+                *o = *x != 0;
+            }
+        }
+        0
     }
     fn set_param(&mut self, vr: u32, ty: &str, v: &ParamValue) -> Status {
         let r = [vr];

@@ -48,6 +48,9 @@ struct Fns {
     get_f64: unsafe extern "C" fn(Instance, *const u32, usize, *mut f64, usize) -> Status,
     set_i32: unsafe extern "C" fn(Instance, *const u32, usize, *const i32, usize) -> Status,
     set_bool: unsafe extern "C" fn(Instance, *const u32, usize, *const bool, usize) -> Status,
+    /// Optional here (see `fmi2.rs`).
+    get_i32: Option<unsafe extern "C" fn(Instance, *const u32, usize, *mut i32, usize) -> Status>,
+    get_bool: Option<unsafe extern "C" fn(Instance, *const u32, usize, *mut bool, usize) -> Status>,
     set_string:
         unsafe extern "C" fn(Instance, *const u32, usize, *const *const c_char, usize) -> Status,
     do_step: unsafe extern "C" fn(
@@ -106,6 +109,9 @@ impl Fmi3 {
             get_f64: sym!("fmi3GetFloat64"),
             set_i32: sym!("fmi3SetInt32"),
             set_bool: sym!("fmi3SetBoolean"),
+            // SAFETY: as for `sym!`: fmi3GetInt32 / fmi3GetBoolean's signatures.
+            get_i32: unsafe { lib.get(b"fmi3GetInt32\0") }.ok().map(|f| *f),
+            get_bool: unsafe { lib.get(b"fmi3GetBoolean\0") }.ok().map(|f| *f),
             set_string: sym!("fmi3SetString"),
             do_step: sym!("fmi3DoStep"),
         };
@@ -159,6 +165,24 @@ impl Api for Fmi3 {
     fn set_f64(&mut self, vr: &[u32], v: &[f64]) -> Status {
         // SAFETY: as above; both slices have `vr.len()` elements (the caller's buffers).
         unsafe { (self.f.set_f64)(self.c, vr.as_ptr(), vr.len(), v.as_ptr(), v.len()) }
+    }
+    fn set_i32(&mut self, vr: &[u32], v: &[i32]) -> Status {
+        // SAFETY: as above; both slices have `vr.len()` elements.
+        unsafe { (self.f.set_i32)(self.c, vr.as_ptr(), vr.len(), v.as_ptr(), v.len()) }
+    }
+    fn get_i32(&mut self, vr: &[u32], v: &mut [i32]) -> Status {
+        match self.f.get_i32 {
+            // SAFETY: as above.
+            Some(f) => unsafe { f(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr(), v.len()) },
+            None => 3,
+        }
+    }
+    fn get_bool(&mut self, vr: &[u32], v: &mut [bool]) -> Status {
+        match self.f.get_bool {
+            // SAFETY: as above.
+            Some(f) => unsafe { f(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr(), v.len()) },
+            None => 3,
+        }
     }
     fn get_f64(&mut self, vr: &[u32], v: &mut [f64]) -> Status {
         // SAFETY: as above.

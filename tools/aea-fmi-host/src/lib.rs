@@ -25,8 +25,10 @@ mod fmi2;
 mod fmi3;
 mod log;
 pub mod md;
+mod whole;
 
 pub use error::FmuLoadError;
+pub use whole::PlantFmu;
 
 use api::Api;
 use md::{FmiVersion, ModelDescription};
@@ -77,10 +79,7 @@ pub fn check(scen: &Scenario) -> Result<(), FmuLoadError> {
 
 /// An FMU unpacked and checked against its block.
 struct Unpacked {
-    file: String,
-    dir: tempfile::TempDir,
-    md: ModelDescription,
-    identifier: String,
+    archive: Archive,
     in_vr: Vec<u32>,
     out_vr: Vec<u32>,
     params: Vec<(String, u32, String, ParamValue)>,
@@ -99,9 +98,18 @@ fn unzip(path: &Path, file: &str, dir: &Path) -> Result<(), FmuLoadError> {
     z.extract(dir).map_err(|e| archive(e.to_string()))
 }
 
-impl Unpacked {
-    fn open(b: &FmuBlock) -> Result<Self, FmuLoadError> {
-        let file = b.path.display().to_string();
+/// An FMU's archive unpacked to a temporary directory, its model description read, its
+/// co-simulation interface and this platform's binary present.
+pub(crate) struct Archive {
+    pub(crate) file: String,
+    pub(crate) dir: tempfile::TempDir,
+    pub(crate) md: ModelDescription,
+    pub(crate) identifier: String,
+}
+
+impl Archive {
+    pub(crate) fn open(path: &Path) -> Result<Self, FmuLoadError> {
+        let file = path.display().to_string();
         let dir = tempfile::Builder::new()
             .prefix("aea-fmu-")
             .tempdir()
@@ -109,7 +117,7 @@ impl Unpacked {
                 file: file.clone(),
                 cause: format!("temporary directory: {e}"),
             })?;
-        unzip(&b.path, &file, dir.path())?;
+        unzip(path, &file, dir.path())?;
         let text =
             std::fs::read_to_string(dir.path().join("modelDescription.xml")).map_err(|e| {
                 FmuLoadError::ModelDescription {
@@ -129,6 +137,52 @@ impl Unpacked {
                 expected: bin,
             });
         }
+        Ok(Archive {
+            file,
+            dir,
+            md,
+            identifier,
+        })
+    }
+
+    /// Loads the binary and instantiates it (no initialisation yet).
+    pub(crate) fn load_api(&self) -> Result<Box<dyn Api>, FmuLoadError> {
+        let so = self.dir.path().join(self.md.binary_path(&self.identifier));
+        let res = self.dir.path().join("resources");
+        let file = self.file.clone();
+        let loaded: Result<Box<dyn Api>, (&'static str, String)> = match self.md.version {
+            FmiVersion::V2 => fmi2::Fmi2::load(&so, &self.identifier, &self.md.token, &res)
+                .map(|i| Box::new(i) as Box<dyn Api>),
+            FmiVersion::V3 => fmi3::Fmi3::load(&so, &self.identifier, &self.md.token, &res)
+                .map(|i| Box::new(i) as Box<dyn Api>),
+        };
+        loaded.map_err(|(call, message)| {
+            if call.starts_with("dl") {
+                FmuLoadError::Library {
+                    file: file.clone(),
+                    binary: self.md.binary_path(&self.identifier),
+                    cause: message,
+                }
+            } else {
+                FmuLoadError::Init {
+                    file: file.clone(),
+                    call,
+                    variable: String::new(),
+                    message,
+                }
+            }
+        })
+    }
+}
+
+impl Unpacked {
+    fn open(b: &FmuBlock) -> Result<Self, FmuLoadError> {
+        let Archive {
+            file,
+            dir,
+            md,
+            identifier,
+        } = Archive::open(&b.path)?;
         let float = match md.version {
             FmiVersion::V2 => "Real",
             FmiVersion::V3 => "Float64",
@@ -202,10 +256,12 @@ impl Unpacked {
             params.push((name.clone(), v.vr, v.ty.clone(), val.clone()));
         }
         Ok(Unpacked {
-            file,
-            dir,
-            md,
-            identifier,
+            archive: Archive {
+                file,
+                dir,
+                md,
+                identifier,
+            },
             in_vr,
             out_vr,
             params,
@@ -219,31 +275,8 @@ impl Unpacked {
         start_s: f64,
         inputs: &[f64],
     ) -> Result<(FmuModel, Vec<f64>), FmuLoadError> {
-        let so = self.dir.path().join(self.md.binary_path(&self.identifier));
-        let res = self.dir.path().join("resources");
-        let file = self.file.clone();
-        let loaded: Result<Box<dyn Api>, (&'static str, String)> = match self.md.version {
-            FmiVersion::V2 => fmi2::Fmi2::load(&so, &self.identifier, &self.md.token, &res)
-                .map(|i| Box::new(i) as Box<dyn Api>),
-            FmiVersion::V3 => fmi3::Fmi3::load(&so, &self.identifier, &self.md.token, &res)
-                .map(|i| Box::new(i) as Box<dyn Api>),
-        };
-        let mut api = loaded.map_err(|(call, message)| {
-            if call.starts_with("dl") {
-                FmuLoadError::Library {
-                    file: file.clone(),
-                    binary: self.md.binary_path(&self.identifier),
-                    cause: message,
-                }
-            } else {
-                FmuLoadError::Init {
-                    file: file.clone(),
-                    call,
-                    variable: String::new(),
-                    message,
-                }
-            }
-        })?;
+        let file = self.archive.file.clone();
+        let mut api = self.archive.load_api()?;
         let fail =
             |api: &dyn Api, call: &'static str, variable: String, s: i32| FmuLoadError::Init {
                 file: file.clone(),
@@ -285,10 +318,10 @@ impl Unpacked {
         Ok((
             FmuModel {
                 api,
-                file: self.file,
+                file: self.archive.file,
                 in_vr: self.in_vr,
                 out_vr: self.out_vr,
-                _dir: self.dir,
+                _dir: self.archive.dir,
             },
             y0,
         ))

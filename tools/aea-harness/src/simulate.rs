@@ -21,6 +21,8 @@ pub struct SimulateOptions {
     pub ems: bool,
     /// Override of the scenario's strategy.
     pub strategy: Option<String>,
+    /// A whole plant from this FMU in place of the built-in models (`--plant-fmu`).
+    pub plant_fmu: Option<std::path::PathBuf>,
 }
 
 /// A simulated run: its summary and its trace.
@@ -124,6 +126,30 @@ fn simulate_with(
         .strategy
         .clone()
         .unwrap_or_else(|| scen.ems.strategy.clone());
+    if opts.plant_fmu.is_some() && opts.run.init != plant_emulator::run::Init::Settle {
+        return Err(HarnessError::bad_input(
+            "--plant-fmu: expected --init settle (the plant FMU starts at t = 0)",
+        ));
+    }
+    let run_scenario = |scen: &Scenario,
+                        ctrl: &mut dyn plant_emulator::ports::Controller,
+                        o: &RunOptions|
+     -> Result<RunResult, RunError> {
+        match &opts.plant_fmu {
+            // the whole plant from an FMU in place of the built-in models
+            Some(path) => {
+                let mut p = aea_fmi_host::PlantFmu::open(path).map_err(|e| {
+                    RunError::ExternalInstantiate(
+                        plant_emulator::external::ExternalInstantiateError {
+                            message: e.to_string(),
+                        },
+                    )
+                })?;
+                plant_emulator::run::run_with_plant(&mut p, scen, ctrl, o)
+            }
+            None => run_scenario(scen, ctrl, o),
+        }
+    };
     let (run, base) = if opts.ems {
         let cfg = firmware_config(&scen.ems, opts.strategy.as_deref())
             .map_err(|e| HarnessError::bad_input(format!("{}: {e}", scen.name)))?;

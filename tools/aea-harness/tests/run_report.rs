@@ -24,6 +24,7 @@ fn simulate_dir(name: &str) -> PathBuf {
         },
         ems: true,
         strategy: None,
+        plant_fmu: None,
     };
     let sim = simulate(&scen, &opts).expect("simulate");
     let dir = std::env::temp_dir().join(format!("aea-run-report-{name}-{}", std::process::id()));

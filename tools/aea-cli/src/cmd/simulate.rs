@@ -77,6 +77,11 @@ pub struct Args {
     /// Also draw the plots and write `report.html` (as `aea report OUT`).
     #[arg(long)]
     pub report: bool,
+    /// A whole plant from this co-simulation FMU (FMI 2.0 or 3.0, the variables of
+    /// `aea fmu vars plant`, e.g. `aea fmu export plant`'s) in place of the built-in
+    /// models; the scenario still gives the EMS, the test phase and the trace period.
+    #[arg(long, value_name = "FILE")]
+    pub plant_fmu: Option<PathBuf>,
 }
 
 /// Runs `aea simulate`.
@@ -116,6 +121,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         },
         ems: args.ems == EmsArg::On,
         strategy: args.strategy.clone(),
+        plant_fmu: args.plant_fmu.clone(),
     };
     aea_fmi_host::check(&scen)
         .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;

@@ -117,6 +117,7 @@ fn run_one(
                 run: RunOptions::default(),
                 ems: true,
                 strategy: None,
+                plant_fmu: None,
             };
             let cell = {
                 let mut m = baselines.lock().map_err(|_| "baseline cache poisoned")?;

@@ -53,6 +53,15 @@ static STEP_TOTAL_NS: AtomicU64 = AtomicU64::new(0);
 static STEP_COUNT: AtomicU64 = AtomicU64::new(0);
 static STEP_MAX_NS: AtomicU64 = AtomicU64::new(0);
 
+/// Counts one `doStep` of `ns` (for [`take_do_step_ns`] and [`do_step_stats`]), whichever
+/// slot or whole plant made it.
+pub(crate) fn account_do_step(ns: u64) {
+    STEP_NS.fetch_add(ns, Ordering::Relaxed);
+    STEP_TOTAL_NS.fetch_add(ns, Ordering::Relaxed);
+    STEP_COUNT.fetch_add(1, Ordering::Relaxed);
+    STEP_MAX_NS.fetch_max(ns, Ordering::Relaxed);
+}
+
 /// The wall-clock ns spent in `doStep` (set inputs, step, get outputs) by every FMU
 /// of the process since the last call (the plant loop's `fmu_do_step` phase).
 pub fn take_do_step_ns() -> u64 {
@@ -361,11 +370,7 @@ impl ExternalModel for FmuModel {
             what = "get outputs";
             s = self.api.get_f64(&self.out_vr, outputs);
         }
-        let ns = t0.elapsed().as_nanos() as u64;
-        STEP_NS.fetch_add(ns, Ordering::Relaxed);
-        STEP_TOTAL_NS.fetch_add(ns, Ordering::Relaxed);
-        STEP_COUNT.fetch_add(1, Ordering::Relaxed);
-        STEP_MAX_NS.fetch_max(ns, Ordering::Relaxed);
+        account_do_step(t0.elapsed().as_nanos() as u64);
         if s > 1 {
             // the error path: allocation is allowed here
             return Err(ExternalStepError {

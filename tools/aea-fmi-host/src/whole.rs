@@ -11,14 +11,13 @@
 use crate::api::Api;
 use crate::error::FmuLoadError;
 use crate::md::FmiVersion;
-use crate::{Archive, STEP_COUNT, STEP_MAX_NS, STEP_NS, STEP_TOTAL_NS, log};
+use crate::{Archive, account_do_step, log};
 use aea_fmu::vars::{Causality, Field, Fmu, Kind, SetValueError, get_cmd, set_meas, variables};
 use plant_emulator::engine::FRAME_S;
 use plant_emulator::external::ExternalStepError;
 use plant_emulator::ports::{Commands, Measurements};
 use plant_emulator::run::FramePlant;
 use std::path::Path;
-use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// One group of variables of one base type, with where each value goes.
@@ -244,11 +243,7 @@ impl PlantFmu {
         }
         let t0 = Instant::now();
         let s = self.api.do_step(t_s, FRAME_S);
-        let ns = t0.elapsed().as_nanos() as u64;
-        STEP_NS.fetch_add(ns, Ordering::Relaxed);
-        STEP_TOTAL_NS.fetch_add(ns, Ordering::Relaxed);
-        STEP_COUNT.fetch_add(1, Ordering::Relaxed);
-        STEP_MAX_NS.fetch_max(ns, Ordering::Relaxed);
+        account_do_step(t0.elapsed().as_nanos() as u64);
         if s > 1 {
             return Err(self.step_err("doStep", t_s, s));
         }

@@ -466,6 +466,12 @@ impl<T: Payload> Subscriber<T> {
     /// Blocks on the channel's event for at most `slice`, draining every pending notification;
     /// returns how many there were (0: the slice ran out).
     fn wait_slice(&mut self, slice: Duration) -> Result<u64, ReceiveError> {
+        // iceoryx2 0.10's unix-datagram listener hands the timeout to SO_RCVTIMEO as a
+        // timeval of whole microseconds: a slice under 1 us becomes {0, 0}, which the
+        // kernel reads as "no timeout", and the wait blocks until the next notification,
+        // forever if the notifier is gone (seen once as a hung `aea run` at the end of a
+        // lock-step run). Round the slice up to whole microseconds, at least one.
+        let slice = min_wait_slice(slice);
         let mut dead = false;
         let woken = self
             .listener
@@ -504,6 +510,13 @@ impl<T: Payload> Subscriber<T> {
         }
         Ok(names)
     }
+}
+
+/// A listener wait of `slice`, rounded up to whole microseconds and at least 1 us (see
+/// [`Subscriber::wait_slice`]).
+fn min_wait_slice(slice: Duration) -> Duration {
+    let micros = slice.as_nanos().div_ceil(1000).max(1);
+    Duration::from_micros(u64::try_from(micros).unwrap_or(u64::MAX))
 }
 
 impl<T: Payload> Drop for Subscriber<T> {

@@ -346,3 +346,28 @@ fn a_peer_with_another_layout_or_qos_is_refused() {
         }
     }
 }
+
+/// A wait whose remaining time is under a microsecond still ends. iceoryx2 0.10 passes the
+/// listener's timeout to SO_RCVTIMEO in whole microseconds, and a timeval of {0, 0} means
+/// "no timeout": a sub-microsecond remainder blocked until the next notification, forever
+/// once the notifier was gone (a hung `aea run` after a lock-step run). Thousands of waits
+/// of 0.3-3 us each reach that remainder many times over; the watchdog turns a hang into a
+/// failure.
+#[test]
+fn sub_microsecond_remainders_of_a_wait_do_not_block() {
+    let inst = instance("submicro");
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    thread::spawn(move || {
+        let ems = Rig::open(&inst, "ems").unwrap();
+        let mut sub = ems.analog_subscriber().unwrap();
+        for i in 0..20_000u64 {
+            let timeout = Duration::from_nanos(300 + (i * 7919) % 2700);
+            assert_eq!(sub.recv_timeout(timeout).unwrap(), None);
+        }
+        done_tx.send(()).unwrap();
+    });
+    assert!(
+        done_rx.recv_timeout(LONG).is_ok(),
+        "a recv_timeout of a few microseconds blocked for {LONG:?}"
+    );
+}

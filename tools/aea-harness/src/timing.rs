@@ -141,6 +141,9 @@ pub fn print(t: &TimingSummary) {
     );
     println!("  wake-up lateness us {}", d(&t.wakeup_lateness_us));
     println!("  cyclictest us       {}", od(&t.cyclictest_us));
+    if let Some(n) = t.cyclictest_wakeups_over_budget {
+        println!("  cyclictest wake-ups later than the budget: {n}");
+    }
     println!("  compute us (raw)    {}", d(&t.compute_us));
     println!("  compute us (corr.)  {}", d(&t.compute_corrected_us));
     println!("  compute us (wall)   {}", d(&t.compute_wall_us));

@@ -174,6 +174,16 @@ impl LatencyHist {
         self.h.value_at_quantile(q)
     }
 
+    /// Samples above `ns` (to the histogram's 3-digit resolution: a sample in the bucket
+    /// that holds `ns` counts as not above).
+    pub fn count_above_ns(&self, ns: u64) -> u64 {
+        self.h
+            .iter_recorded()
+            .filter(|v| self.h.lowest_equivalent(v.value_iterated_to()) > ns)
+            .map(|v| v.count_at_value())
+            .sum()
+    }
+
     /// The distribution, us.
     pub fn dist(&self) -> Dist {
         if self.h.is_empty() {

@@ -351,6 +351,11 @@ pub struct TimingSummary {
     /// cyclictest's wake-up latency, same run, us.
     #[serde(deserialize_with = "Option::deserialize")]
     pub cyclictest_us: Option<Dist>,
+    /// cyclictest's wake-ups, same run, later than the compute budget: how often the
+    /// machine itself held a thread longer than a whole budget (the reference of the
+    /// compute-overrun bound of `hil_tests/test_timing.py`).
+    #[serde(deserialize_with = "Option::deserialize")]
+    pub cyclictest_wakeups_over_budget: Option<u64>,
     /// Ours over cyclictest's.
     #[serde(deserialize_with = "Option::deserialize")]
     pub wakeup_lateness_vs_cyclictest: Option<CyclictestRatios>,
@@ -393,9 +398,10 @@ impl TimingSummary {
         };
         let late = hist(|h| &h.wakeup_lateness_ns).dist();
         let ct = cyclictest.map(|c| c.hist.dist());
+        let budget_us = same(loops.iter().map(|l| l.figures.compute_budget_us));
         TimingSummary {
             period_us: same(loops.iter().map(|l| l.figures.period_us)),
-            compute_budget_us: same(loops.iter().map(|l| l.figures.compute_budget_us)),
+            compute_budget_us: budget_us,
             frames: sum(|f| f.frames),
             counts: loops.iter().fold(OverrunCounts::default(), |mut c, l| {
                 c.add(&l.figures.counts);
@@ -410,6 +416,9 @@ impl TimingSummary {
             reaction_batch_us: reaction.map(|r| r.figures.reaction_batch_us),
             batches_unmatched: reaction.map(|r| r.figures.batches_unmatched),
             cyclictest_us: ct,
+            cyclictest_wakeups_over_budget: cyclictest
+                .zip(budget_us)
+                .map(|(c, b)| c.hist.count_above_ns(b.saturating_mul(1000))),
             wakeup_lateness_vs_cyclictest: ct.map(|d| CyclictestRatios {
                 p99_ratio: ratio(late.p99_us, d.p99_us),
                 p999_ratio: ratio(late.p999_us, d.p999_us),
@@ -508,6 +517,10 @@ mod tests {
         let a = loop_with("plant", &[50_000]);
         let mut hist = LatencyHist::new();
         hist.record_n(20_000, 100);
+        // Three wake-ups later than the 200 us budget, one just at it.
+        hist.record_n(200_000, 1);
+        hist.record_n(201_000, 2);
+        hist.record_n(3_000_000, 1);
         let ct = CyclictestResult {
             hist,
             threads: 2,
@@ -517,5 +530,8 @@ mod tests {
         let t = TimingSummary::merge(&[&a], None, Some(&ct), 81);
         assert_eq!(t.cyclictest.as_ref().map(|c| c.priority), Some(81));
         assert!(t.wakeup_lateness_vs_cyclictest.is_some());
+        assert_eq!(t.cyclictest_wakeups_over_budget, Some(3));
+        let none = TimingSummary::merge(&[&a], None, None, 81);
+        assert_eq!(none.cyclictest_wakeups_over_budget, None);
     }
 }

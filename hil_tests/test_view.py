@@ -35,7 +35,10 @@ CHROMEDRIVER = pathlib.Path("/usr/bin/chromedriver")
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 VIEW_LINE = re.compile(r"^aea run: live view at (http://\S+?)/?$")
 JOINS = re.compile(r"^aea run: test equipment joins at socketcand://([\d.]+):(\d+)/(\w+)")
-TEST_S = 25  # test phase of the run (trim: the test starts at once); the test ends it earlier
+# Test phase of the run (trim: the test starts at once): long enough for every step below on a
+# loaded machine (a CI trial beside two builds took more than 25 s to reach the stalled-viewer
+# step, and the run had ended); the test ends it with `stop` as soon as it is done.
+TEST_S = 240
 
 _have_browser = CHROMEDRIVER.exists() and pathlib.Path(CHROMIUM).exists()
 if not _have_browser and os.environ.get("CI") != "true":

@@ -396,6 +396,29 @@ def stays_at(msg, sig, value):
     return chk
 
 
+def ems_limit_follows_the_derating(rig, a, end, b):
+    """The EMS's limit follows the generation on line (docs/ems.md, Available power): the
+    GCU reports the derated rating on EPGS_Capability (a 50 % derating of the 160 kW
+    generator: 80 kW) and the EMS's limit in force (EMS_Limit) becomes 105/160 of it,
+    52.5 kW, until the rating is back; before the fault it was the paper's 105 kW."""
+    errs = []
+    before = [d for _, d in rig.decoded("EMS_Limit", a - 1.0, a)]
+    if not before or abs(before[-1]["LimitPower"] - 105.0) > 0.05 or before[-1]["LimitFollowsGeneration"] != 1:
+        errs.append(f"EMS_Limit before the fault: {before[-1:] or 'none'} (expected 105 kW from the generation)")
+    cap = rig.first("EPGS_Capability", lambda d: abs(d["GenAvailablePower"] - 80.0) < 0.05, a, end)
+    if cap is None:
+        return errs + ["EPGS_Capability never reported the derated rating (80 kW)"]
+    lim = rig.first("EMS_Limit", lambda d: abs(d["LimitPower"] - 52.5) < 0.05, cap, end + 0.2)
+    if lim is None:
+        errs.append("the EMS's limit never became 52.5 kW after the derated rating was reported")
+    elif lim - cap > 0.25:
+        errs.append(f"the EMS's limit followed {lim - cap:.3f} s after the rating (expected within 0.25 s)")
+    back = rig.first("EMS_Limit", lambda d: abs(d["LimitPower"] - 105.0) < 0.05, lim or cap, end + 1.0)
+    if back is None:
+        errs.append("the EMS's limit did not come back to 105 kW after the derating")
+    return errs
+
+
 def stays_below(msg, sig, limit):
     def chk(rig, a, end, b):
         bad = rig.first(msg, lambda d: d[sig] >= limit, a + 0.05, end - 0.05)
@@ -814,10 +837,10 @@ CASES_A = [
          "EPGS_Status.GenTripped + HVDC_BusStatus.BusEnvelope",
          all_of(signal_is("EPGS_Status", "GenTripped", 0), envelope_ok), recovery_s=2.0,
          critical_exempt=tuple(ESS)),
-    Case("gen_derate_50pct", "GEN_DERATE 50 % 1 s (a 120 kW current limit: above what the EMS lets the loads draw)",
+    Case("gen_derate_50pct", "GEN_DERATE 50 % 1 s (80 kW continuous, a 120 kW current limit): the EMS's limit follows it to 52.5 kW",
          fiu(FaultKind.GEN_DERATE, 0, 0, 500, 1.0, applier=Applier.PLANT), signal_is("EPGS_Status", "GenDerated", 1),
          "EPGS_Status.GenDerated", signal_is("EPGS_Status", "GenDerated", 0),
-         check=stays_at("EPGS_Status", "GenCurrentLimit", 0)),
+         check=checks(stays_at("EPGS_Status", "GenCurrentLimit", 0), ems_limit_follows_the_derating)),
     Case("load_overdraw_avionics", "LOAD_OVERDRAW Avionics 1.5 x (3 kW on its 2.5 kW channel) 1 s",
          fiu(FaultKind.LOAD_OVERDRAW, 0, Channel.Avionics, 500, 1.0, applier=Applier.PLANT),
          load_above("LoadMeas_Avionics", 2.8), "LoadMeas_Avionics.Power > 2.8 kW",

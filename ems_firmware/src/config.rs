@@ -191,12 +191,37 @@ impl Default for PredictiveConfig {
     }
 }
 
+/// How the EMS's limit on the total power follows the generation on line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LimitRule {
+    /// `threshold_kw`, whatever the generation (a scenario's `[ems] threshold_kw`:
+    /// an override).
+    Fixed,
+    /// `fraction` of the continuous power the generators on line can give now
+    /// ([`crate::GenerationCapability::available_kw`]); `threshold_kw` while that is
+    /// not known (never received, stale, corrupt or implausible). Default fraction
+    /// 0.65625 = 105/160: the paper's 105 kW limit for one generator of 160 kW
+    /// maximum continuous power rating (paper 3.1 and Table 3) is one point of it;
+    /// two such generators give 210 kW, one derated to 60 % gives 63 kW.
+    FractionOfAvailable {
+        /// The fraction, in (0, 1].
+        fraction: f32,
+    },
+}
+
+/// The paper's point of [`LimitRule::FractionOfAvailable`]: 105 kW of 160 kW.
+pub const PAPER_LIMIT_FRACTION: f32 = 105.0 / 160.0;
+
 /// Everything the EMS logic can be tuned with. [`Default`] is the paper's case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EmsConfig {
     /// Which logic runs. Default: the paper's.
     pub strategy: Strategy,
-    /// Overload threshold on the total absorbed power. Default 105 kW (paper, 3.1).
+    /// How the limit on the total power follows the generation on line.
+    /// Default: [`LimitRule::FractionOfAvailable`] at [`PAPER_LIMIT_FRACTION`].
+    pub limit_rule: LimitRule,
+    /// The limit on the total absorbed power with [`LimitRule::Fixed`], and while
+    /// the generation on line is not known. Default 105 kW (paper, 3.1).
     pub threshold_kw: f32,
     /// Loads are re-energised / the ECS raised only below `threshold - hysteresis`.
     /// Default 5 kW: the paper's cycle has a mean of about 100 kW.
@@ -285,6 +310,9 @@ impl Default for EmsConfig {
     fn default() -> Self {
         EmsConfig {
             strategy: Strategy::PaperThreshold,
+            limit_rule: LimitRule::FractionOfAvailable {
+                fraction: PAPER_LIMIT_FRACTION,
+            },
             threshold_kw: 105.0,
             hysteresis_kw: 5.0,
             overload_horizon_us: 100_000,
@@ -318,6 +346,8 @@ impl Default for EmsConfig {
 pub enum ConfigValidateError {
     /// `threshold_kw` is not a finite number above zero.
     ThresholdNotPositive,
+    /// The fraction of [`LimitRule::FractionOfAvailable`] is not within (0, 1].
+    LimitFractionOutOfRange,
     /// `hysteresis_kw` is not finite, negative, or not below the threshold.
     HysteresisOutOfRange,
     /// A filter time constant (`power_filter_tau_us`, `rate_filter_tau_us`) is zero.
@@ -361,6 +391,9 @@ impl core::fmt::Display for ConfigValidateError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::ThresholdNotPositive => f.write_str("threshold_kw must be finite and > 0"),
+            Self::LimitFractionOutOfRange => {
+                f.write_str("the limit's fraction of the available power must be within (0, 1]")
+            }
             Self::HysteresisOutOfRange => {
                 f.write_str("hysteresis_kw must be finite, >= 0 and below threshold_kw")
             }
@@ -420,11 +453,44 @@ impl EmsConfig {
         }
     }
 
+    /// The limit on the total power in force with `capability` as received: see
+    /// [`LimitRule`]. A capability the firmware cannot use (not healthy, not finite,
+    /// negative, or above [`Self::channel_power_max_kw`] times the generators on
+    /// line) gives `threshold_kw`.
+    pub fn limit_kw(&self, capability: &crate::GenerationCapability) -> f32 {
+        match self.limit_rule {
+            LimitRule::Fixed => self.threshold_kw,
+            LimitRule::FractionOfAvailable { fraction } => {
+                if self.capability_usable(capability) {
+                    fraction * capability.available_kw
+                } else {
+                    self.threshold_kw
+                }
+            }
+        }
+    }
+
+    /// Whether [`Self::limit_kw`] can use `c`: healthy, finite, not negative, at most
+    /// [`Self::channel_power_max_kw`] per generator on line, and no power without a
+    /// generator on line.
+    pub fn capability_usable(&self, c: &crate::GenerationCapability) -> bool {
+        let most = self.channel_power_max_kw * f32::from(c.generators_online.max(1));
+        c.health.is_ok()
+            && c.available_kw.is_finite()
+            && (0.0..=most).contains(&c.available_kw)
+            && (c.generators_online > 0 || c.available_kw == 0.0)
+    }
+
     /// Checks every parameter; the first problem found is returned.
     pub fn validate(&self) -> Result<(), ConfigValidateError> {
         use ConfigValidateError as E;
         if !(self.threshold_kw.is_finite() && self.threshold_kw > 0.0) {
             return Err(E::ThresholdNotPositive);
+        }
+        if let LimitRule::FractionOfAvailable { fraction } = self.limit_rule
+            && !(fraction > 0.0 && fraction <= 1.0)
+        {
+            return Err(E::LimitFractionOutOfRange);
         }
         if !(finite_non_negative(self.hysteresis_kw) && self.hysteresis_kw < self.threshold_kw) {
             return Err(E::HysteresisOutOfRange);
@@ -531,7 +597,7 @@ mod tests {
     fn each_check_rejects() {
         type E = ConfigValidateError;
         type Mutate = fn(&mut EmsConfig);
-        let cases: [(Mutate, E); 17] = [
+        let cases: [(Mutate, E); 20] = [
             (|c| c.ips_min_fraction = 0.4, E::IpsMinFractionOutOfRange),
             (
                 |c| c.ips_min_fraction = f32::NAN,
@@ -539,6 +605,18 @@ mod tests {
             ),
             (|c| c.threshold_kw = f32::NAN, E::ThresholdNotPositive),
             (|c| c.threshold_kw = 0.0, E::ThresholdNotPositive),
+            (
+                |c| c.limit_rule = LimitRule::FractionOfAvailable { fraction: 0.0 },
+                E::LimitFractionOutOfRange,
+            ),
+            (
+                |c| c.limit_rule = LimitRule::FractionOfAvailable { fraction: 1.01 },
+                E::LimitFractionOutOfRange,
+            ),
+            (
+                |c| c.limit_rule = LimitRule::FractionOfAvailable { fraction: f32::NAN },
+                E::LimitFractionOutOfRange,
+            ),
             (|c| c.hysteresis_kw = 200.0, E::HysteresisOutOfRange),
             (|c| c.hysteresis_kw = -1.0, E::HysteresisOutOfRange),
             (|c| c.rate_filter_tau_us = 0, E::FilterTauZero),

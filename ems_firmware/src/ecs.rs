@@ -33,6 +33,8 @@ pub(crate) struct EcsContext<'a> {
     pub now_us: u64,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
+    /// The limit on the total power in force (kW; [`EmsConfig::limit_kw`]).
+    pub limit_kw: f32,
     /// What idle systems that are off would add on switching on (kW; predictive only).
     pub pending_kw: f32,
     /// What one more channel of a running system could add (kW; predictive only).
@@ -163,9 +165,9 @@ impl EcsControl {
                     // reserve, and a switch-on after it stays within the
                     // step allowance (the guard's own limit).
                     let after = ctx.predicted_kw + Self::expected_increase_kw(ctx, self.cmd, prev);
-                    after + cfg.predictive.raise_reserve_kw <= cfg.threshold_kw - cfg.hysteresis_kw
+                    after + cfg.predictive.raise_reserve_kw <= ctx.limit_kw - cfg.hysteresis_kw
                         && after + ctx.pending_kw + ctx.running_step_kw
-                            <= cfg.threshold_kw + cfg.predictive.step_allowance_kw
+                            <= ctx.limit_kw + cfg.predictive.step_allowance_kw
                 }
             };
             if fits {

@@ -122,17 +122,19 @@ impl Ems {
         };
         let horizon_s = cfg.overload_horizon_us as f32 * 1e-6;
         let projected = est.power_kw + rising * horizon_s;
-        let overload = est.power_kw > cfg.threshold_kw || projected > cfg.threshold_kw;
+        // The limit in force: it follows the generation on line (config::LimitRule).
+        let limit_kw = cfg.limit_kw(&inputs.capability);
+        let overload = est.power_kw > limit_kw || projected > limit_kw;
         let (predicted_kw, shed_wanted) = match cfg.strategy {
             Strategy::PaperThreshold => (projected, overload),
             Strategy::Predictive => {
                 let h = cfg.predictive.horizon_us as f32 * 1e-6;
                 let pred = est.power_kw + rising * h;
-                let target = cfg.threshold_kw - cfg.predictive.target_margin_kw;
+                let target = limit_kw - cfg.predictive.target_margin_kw;
                 (pred, overload || pred > target)
             }
         };
-        let margin = predicted_kw < cfg.threshold_kw - cfg.hysteresis_kw && !shed_wanted;
+        let margin = predicted_kw < limit_kw - cfg.hysteresis_kw && !shed_wanted;
         self.margin_since = if margin {
             self.margin_since.or(Some(mono_us))
         } else {
@@ -153,6 +155,7 @@ impl Ems {
             now_us,
             power_kw: est.power_kw,
             predicted_kw,
+            limit_kw,
             shed_wanted,
             margin_held_us,
             restore_allowed,
@@ -192,6 +195,7 @@ impl Ems {
             mono_us,
             now_us,
             predicted_kw,
+            limit_kw,
             pending_kw,
             running_step_kw,
             pressure: shed_wanted || (active_shed > 0 && !restore_possible),
@@ -231,6 +235,12 @@ impl Ems {
                 shed_level: shed_count,
                 power_kw: est.power_kw,
                 rate_kw_per_s: est.rate_kw_per_s,
+                limit_kw,
+                limit_follows_generation: matches!(
+                    cfg.limit_rule,
+                    crate::LimitRule::FractionOfAvailable { .. }
+                ) && cfg.capability_usable(&inputs.capability),
+                limit_gens_online: inputs.capability.generators_online,
                 sspc_switchings: self.shedder.switchings(),
                 ecs_mode_changes: self.ecs.changes(),
             },
@@ -360,6 +370,82 @@ mod tests {
         assert!(!out.status.overload);
         assert!((out.status.power_kw - 100.0).abs() < 0.1);
         assert_eq!(b.ems.events().count(), 0);
+    }
+
+    fn with_capability(b: &mut Bench, gens: u8, available_kw: f32) {
+        b.inputs.capability = crate::GenerationCapability {
+            generators_online: gens,
+            available_kw,
+            short_time_kw: 1.5 * available_kw,
+            health: InputHealth::Ok,
+        };
+    }
+
+    #[test]
+    fn the_limit_follows_the_generation_on_line() {
+        // Two generators of 160 kW: 210 kW, and 150 kW is no overload.
+        let mut b = paper();
+        with_capability(&mut b, 2, 320.0);
+        let out = b.run(150.0, 2.0);
+        assert_eq!(out.status.limit_kw, 210.0);
+        assert!(out.status.limit_follows_generation);
+        assert_eq!(out.status.limit_gens_online, 2);
+        assert!(!out.status.overload);
+        assert_eq!(out.supply, crate::SupplyCommands::ALL_FULL);
+        assert_eq!(b.ems.events().count(), 0);
+        // One of them lost: 105 kW, the same load is an overload and is shed at once.
+        with_capability(&mut b, 1, 160.0);
+        let t_loss = b.now;
+        let out = b.run(150.0, 0.05);
+        assert_eq!(out.status.limit_kw, 105.0);
+        assert!(out.status.overload);
+        let first = b.shed_events().first().map(|(t, _)| *t).expect("a shed");
+        assert!(
+            first - t_loss <= 20_000,
+            "first shed {} us after the loss",
+            first - t_loss
+        );
+        // Derated to 60 %: 63 kW.
+        with_capability(&mut b, 1, 96.0);
+        let out = b.run(60.0, 0.1);
+        assert_eq!(out.status.limit_kw, 63.0);
+    }
+
+    #[test]
+    fn a_capability_the_firmware_cannot_use_gives_the_threshold() {
+        let mut b = paper();
+        // Never received (stale): the configured threshold.
+        assert_eq!(b.run(100.0, 0.1).status.limit_kw, 105.0);
+        for (gens, kw, health) in [
+            (2, 320.0, InputHealth::Corrupt),
+            (2, 320.0, InputHealth::Stale),
+            (2, f32::NAN, InputHealth::Ok),
+            (2, -5.0, InputHealth::Ok),
+            (1, 5000.0, InputHealth::Ok),
+            (0, 160.0, InputHealth::Ok),
+        ] {
+            with_capability(&mut b, gens, kw);
+            b.inputs.capability.health = health;
+            let st = b.run(100.0, 0.02).status;
+            assert_eq!(st.limit_kw, 105.0, "{gens} {kw} {health:?}");
+            assert!(!st.limit_follows_generation);
+        }
+        // No generator on line, reported as such: nothing is available.
+        with_capability(&mut b, 0, 0.0);
+        assert_eq!(b.run(100.0, 0.02).status.limit_kw, 0.0);
+    }
+
+    #[test]
+    fn a_fixed_limit_ignores_the_generation() {
+        let mut b = Bench::new(EmsConfig {
+            limit_rule: crate::LimitRule::Fixed,
+            ..EmsConfig::default()
+        });
+        with_capability(&mut b, 2, 320.0);
+        let out = b.run(120.0, 0.5);
+        assert_eq!(out.status.limit_kw, 105.0);
+        assert!(!out.status.limit_follows_generation);
+        assert!(out.status.overload);
     }
 
     #[test]

@@ -62,6 +62,22 @@ pub struct GeneratorInputs {
     pub health: InputHealth,
 }
 
+/// What the generators on line can give, as their control units report it
+/// (`EPGS_Capability`): the input of the EMS's limit
+/// ([`crate::LimitRule::FractionOfAvailable`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GenerationCapability {
+    /// Generators on line (0: the bus is off line).
+    pub generators_online: u8,
+    /// Continuous power of the generators on line: maximum continuous rating
+    /// times derating (kW).
+    pub available_kw: f32,
+    /// Short-time capability: the power at the control units' current limit (kW).
+    pub short_time_kw: f32,
+    /// Health of this group (`Stale` until a good frame came).
+    pub health: InputHealth,
+}
+
 /// One SSPC channel's measurement, from its card's status frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LoadMeasurement {
@@ -144,6 +160,8 @@ pub struct EmsInputs {
     pub sspc_health: SspcCardHealth,
     /// ECS status and flags.
     pub ecs: EcsInputs,
+    /// What the generators on line can give.
+    pub capability: GenerationCapability,
 }
 
 impl EmsInputs {

@@ -86,12 +86,13 @@ pub use channels::{
     SHEDDABLE_COUNT, SheddableChannel, SspcCard, SspcState, SupplyFraction,
 };
 pub use config::{
-    ConfigValidateError, EmsConfig, MAX_HORIZON_US, PredictiveConfig, PriorityOrder,
-    SSPC_MIN_TOGGLE_US, Strategy,
+    ConfigValidateError, EmsConfig, LimitRule, MAX_HORIZON_US, PAPER_LIMIT_FRACTION,
+    PredictiveConfig, PriorityOrder, SSPC_MIN_TOGGLE_US, Strategy,
 };
 pub use ems::Ems;
 pub use events::{EVENT_LOG_CAPACITY, EmsEvent, EventKind};
 pub use inputs::{
-    EcsInputs, EmsInputs, GeneratorInputs, InputHealth, LoadMeasurement, SspcCardHealth,
+    EcsInputs, EmsInputs, GenerationCapability, GeneratorInputs, InputHealth, LoadMeasurement,
+    SspcCardHealth,
 };
 pub use outputs::{EmsOutputs, EmsState, EmsStatus, GroupHealth, InputGroup, SupplyCommands};

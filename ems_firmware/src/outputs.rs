@@ -211,6 +211,14 @@ pub struct EmsStatus {
     pub power_kw: f32,
     /// The filtered rate of the total power (kW/s); 0 while degraded.
     pub rate_kw_per_s: f32,
+    /// The limit on the total power in force (kW): it follows the generation on
+    /// line ([`crate::LimitRule`]).
+    pub limit_kw: f32,
+    /// The limit is the rule's fraction of a usable capability (not `Fixed`, not the
+    /// fallback threshold).
+    pub limit_follows_generation: bool,
+    /// Generators on line as last received (0 when never received).
+    pub limit_gens_online: u8,
     /// Number of SSPC command changes since start (saturating).
     pub sspc_switchings: u32,
     /// Number of ECS mode command changes since start (saturating).

@@ -25,6 +25,8 @@ pub(crate) struct ShedContext<'a> {
     pub power_kw: f32,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
+    /// The limit on the total power in force (kW; [`EmsConfig::limit_kw`]).
+    pub limit_kw: f32,
     /// Shedding is wanted (overload, measured or predicted).
     pub shed_wanted: bool,
     /// How long the restore margin has held (0 if it does not hold now).
@@ -191,7 +193,7 @@ impl Shedder {
             // Paper 3.2: the loads are re-energised when the reduction is
             // enough to restore them: a channel only if its estimated
             // increase keeps the total under `threshold - hysteresis`.
-            let room = ctx.cfg.threshold_kw - ctx.cfg.hysteresis_kw - ctx.predicted_kw;
+            let room = ctx.limit_kw - ctx.cfg.hysteresis_kw - ctx.predicted_kw;
             let next = ctx.cfg.priority.iter().rev().find(|&ch| {
                 self.supply.get(ch) < SupplyFraction::FULL
                     && self.dwell_ok(ctx, ch)
@@ -287,8 +289,8 @@ impl Shedder {
         let cfg = ctx.cfg;
         let (whole, running) = self.switch_on_steps_kw(ctx);
         let p = ctx.power_kw;
-        p + whole > cfg.threshold_kw - cfg.predictive.target_margin_kw
-            || p + whole + running > cfg.threshold_kw + cfg.predictive.step_allowance_kw
+        p + whole > ctx.limit_kw - cfg.predictive.target_margin_kw
+            || p + whole + running > ctx.limit_kw + cfg.predictive.step_allowance_kw
     }
 
     /// Channels below full supply that draw power now (not idle): those a
@@ -339,7 +341,7 @@ impl Shedder {
     ///    `threshold - hysteresis` after the pending switch-ons.
     pub(crate) fn step_predictive(&mut self, ctx: &ShedContext<'_>, log: &mut EventLog) {
         let cfg = ctx.cfg;
-        let limit = cfg.threshold_kw - cfg.predictive.target_margin_kw;
+        let limit = ctx.limit_kw - cfg.predictive.target_margin_kw;
         let shed_timing_ok = since(ctx.mono_us, self.last_shed) >= u64::from(cfg.shed_step_us);
         let excess = ctx.predicted_kw - limit;
         if ctx.shed_wanted || excess > 0.0 {
@@ -502,7 +504,7 @@ impl Shedder {
 
     fn predictive_headroom_kw(&self, ctx: &ShedContext<'_>) -> f32 {
         let cfg = ctx.cfg;
-        cfg.threshold_kw
+        ctx.limit_kw
             - cfg.hysteresis_kw
             - cfg.predictive.restore_reserve_kw
             - ctx.predicted_kw

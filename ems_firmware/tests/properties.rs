@@ -18,8 +18,8 @@
 //!    ECS at FULL.
 use ems_firmware::{
     CHANNEL_COUNT, Channel, CriticalChannel, EcsMode, Ems, EmsConfig, EmsInputs, EmsOutputs,
-    EmsState, EventKind, InputHealth, LoadMeasurement, SheddableChannel, SspcCardHealth, SspcState,
-    Strategy as EmsStrategy, SupplyFraction,
+    EmsState, EventKind, InputHealth, LoadMeasurement, PAPER_LIMIT_FRACTION, SheddableChannel,
+    SspcCardHealth, SspcState, Strategy as EmsStrategy, SupplyFraction,
 };
 use proptest::prelude::*;
 
@@ -114,6 +114,10 @@ prop_compose! {
         oor in prop::bool::weighted(0.1),
         min_mode in prop_oneof![4 => Just(EcsMode::Min), 1 => arb_mode()],
         ecs_health in arb_health(),
+        gens in prop_oneof![1 => Just(0u8), 8 => 1u8..3, 1 => any::<u8>()],
+        available_kw in arb_f32(0.0, 400.0),
+        short_time_kw in arb_f32(0.0, 600.0),
+        cap_health in arb_health(),
     ) -> EmsInputs {
         let mut inp = EmsInputs::default();
         inp.generator.current_a = current_a;
@@ -130,6 +134,10 @@ prop_compose! {
         inp.ecs.cabin_temp_oor = oor;
         inp.ecs.min_mode_allowed = min_mode;
         inp.ecs.health = ecs_health;
+        inp.capability.generators_online = gens;
+        inp.capability.available_kw = available_kw;
+        inp.capability.short_time_kw = short_time_kw;
+        inp.capability.health = cap_health;
         inp
     }
 }
@@ -210,6 +218,22 @@ fn run_checked(
         };
         let out = ems.step(now, &inputs);
         check_ranges(&out)?;
+        // The limit: finite, never negative; the rule's fraction of a capability the
+        // firmware can use, else the configured threshold (no NaN, no out-of-range
+        // value, no unhealthy frame moves it).
+        let lim = out.status.limit_kw;
+        prop_assert!(lim.is_finite() && lim >= 0.0, "limit {}", lim);
+        let cap = &inputs.capability;
+        let usable = cap.health.is_ok()
+            && cap.available_kw.is_finite()
+            && cap.available_kw >= 0.0
+            && cap.available_kw <= 200.0 * f32::from(cap.generators_online.max(1))
+            && (cap.generators_online > 0 || cap.available_kw == 0.0);
+        if usable {
+            prop_assert_eq!(lim, PAPER_LIMIT_FRACTION * cap.available_kw);
+        } else {
+            prop_assert_eq!(lim, ems.config().threshold_kw);
+        }
         for ch in SheddableChannel::ALL {
             if out.supply.get(ch) != prev.supply.get(ch) {
                 if let Some(t) = last_change[ch.index()] {

@@ -226,6 +226,14 @@ pub struct Measurements {
     pub gen_tripped: bool,
     /// The generator runs derated (below its full rating).
     pub gen_derated: bool,
+    /// Generators on line (0 when the bus is off line), as the GCUs report them.
+    pub gens_online: u32,
+    /// Continuous power the generators on line can give now: their maximum continuous
+    /// rating times their derating, 0 off line, kW (what the GCUs report).
+    pub gen_available_kw: f64,
+    /// Short-time capability of the generators on line: the power at the GCUs' current
+    /// limit at nominal voltage (`current_limit_pu` times the available rating), kW.
+    pub gen_short_time_kw: f64,
     /// Per channel (all 11).
     pub channels: [ChannelMeas; N_CHANNELS],
     /// ECS.

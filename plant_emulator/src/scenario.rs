@@ -174,8 +174,14 @@ pub struct AircraftConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EmsConfig {
-    /// Power above which the EMS acts, kW.
+    /// Power above which the EMS acts with one generator at its full rating
+    /// (`epgs.rating_kw`), kW: the point of its limit rule (see [`LimitKind`]), the
+    /// limit while the generation on line is not known, and the reference of the
+    /// summary's threshold figures.
     pub threshold_kw: f64,
+    /// How the EMS's limit follows the generation on line. Default `"available"`.
+    #[serde(default)]
+    pub limit: LimitKind,
     /// Strategy name (e.g. "paper").
     #[serde(default = "default_strategy")]
     pub strategy: String,
@@ -185,6 +191,20 @@ pub struct EmsConfig {
     /// Hysteresis below the threshold before loads are restored, kW.
     #[serde(default)]
     pub restore_hysteresis_kw: f64,
+}
+
+/// How the EMS's limit on the total power follows the generation on line (`[ems] limit`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LimitKind {
+    /// The same fraction of the continuous power the generators on line can give
+    /// (`EPGS_Capability`) that `threshold_kw` is of one generator's rating: the
+    /// paper's 105 kW of 160 kW is 105 kW with one generator, 210 kW with two, 63 kW
+    /// with one derated to 60 %.
+    #[default]
+    Available,
+    /// `threshold_kw` whatever the generation: an override.
+    Fixed,
 }
 
 fn default_strategy() -> String {
@@ -416,6 +436,14 @@ impl Scenario {
         }
         if self.ems.threshold_kw.is_nan() || self.ems.threshold_kw <= 0.0 {
             return bad("ems.threshold_kw", "a power in kW > 0");
+        }
+        if self.ems.limit == LimitKind::Available
+            && !(self.ems.threshold_kw <= self.epgs.rating_kw && self.epgs.rating_kw > 0.0)
+        {
+            return bad(
+                "ems.threshold_kw",
+                "a power in kW at most epgs.rating_kw with limit = \"available\" (the limit is this fraction of the rating on line; limit = \"fixed\" takes any)",
+            );
         }
         if !(0.0..=1.0).contains(&self.ems.ips_min_fraction) {
             return bad("ems.ips_min_fraction", "a fraction in 0..1");

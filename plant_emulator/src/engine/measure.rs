@@ -24,6 +24,18 @@ impl Plant {
         m.gen_current_limit = s.bus.limiting;
         m.gen_tripped = self.online_healthy && !self.epgs.online;
         m.gen_derated = self.dist.gen_rating_fraction < 1.0;
+        let on_line = self.epgs.online && self.en.epgs;
+        m.gens_online = if on_line {
+            self.ev_state.generators_online() as u32
+        } else {
+            0
+        };
+        m.gen_available_kw = if on_line {
+            self.rating_online_kw * self.dist.gen_rating_fraction.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        m.gen_short_time_kw = m.gen_available_kw * self.current_limit_pu;
         let mut total = 0.0;
         for k in 0..N_CHANNELS {
             let sp = &self.sspc[k];

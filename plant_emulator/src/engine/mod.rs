@@ -181,6 +181,10 @@ pub struct Plant {
     /// The generator's healthy current limit and on-line state (what `dist` scales).
     i_lim_healthy_a: f64,
     online_healthy: bool,
+    /// The maximum continuous rating on line at the start, kW, and the GCU's current
+    /// limit, pu (what the capability measurements scale).
+    rating_online_kw: f64,
+    current_limit_pu: f64,
     /// The scenario's event schedule, by time, and the next one due.
     events: Vec<Event>,
     next_event: usize,
@@ -258,6 +262,8 @@ impl Plant {
             dist_changed: false,
             i_lim_healthy_a: 0.0,
             online_healthy: false,
+            rating_online_kw: scen.epgs.online_rating_kw(),
+            current_limit_pu: scen.epgs.current_limit_pu,
             events: scen.events.clone(),
             next_event: 0,
             ev_state: EventState::new(scen.epgs.generators as usize, scen.epgs.engine_failed),

@@ -420,8 +420,14 @@ pub(crate) fn ems_params(s: Option<&Scenario>) -> Vec<f64> {
             if s.epgs.engine_failed { 1.0 } else { 0.0 },
             s.test_start_s(),
             period_ms,
+            if s.ems.limit == plant_emulator::scenario::LimitKind::Fixed {
+                1.0
+            } else {
+                0.0
+            },
+            s.epgs.rating_kw,
         ],
-        None => vec![105.0, 0.0, 0.0, 1.0, 150.0, period_ms],
+        None => vec![105.0, 0.0, 0.0, 1.0, 150.0, period_ms, 0.0, 160.0],
     }
 }
 
@@ -455,6 +461,12 @@ fn build_ems(p: &[f64]) -> Result<InProcessRig, ModelError> {
             "expected a time in s >= 0".into(),
         ));
     }
+    if !(p[7] > 0.0 && (p[6] != 0.0 || p[0] <= p[7])) {
+        return Err(ModelError::Parameter(
+            name(7),
+            "expected a rating in kW > 0, at least ems_threshold_kw unless ems_limit_fixed".into(),
+        ));
+    }
     if p[5].is_nan() || p[5] < 1.0 {
         return Err(ModelError::Parameter(
             name(5),
@@ -463,12 +475,17 @@ fn build_ems(p: &[f64]) -> Result<InProcessRig, ModelError> {
     }
     let scen_ems = plant_emulator::scenario::EmsConfig {
         threshold_kw: p[0],
+        limit: if p[6] != 0.0 {
+            plant_emulator::scenario::LimitKind::Fixed
+        } else {
+            plant_emulator::scenario::LimitKind::Available
+        },
         strategy: strategy.to_string(),
         // Not read by `firmware_config` (the firmware's own IPS floor applies).
         ips_min_fraction: 0.5,
         restore_hysteresis_kw: p[1],
     };
-    let cfg = firmware_config(&scen_ems, None)
+    let cfg = firmware_config(&scen_ems, p[7], None)
         .map_err(|e| ModelError::Parameter(name(0), e.to_string()))?;
     let node = EmsNode::new(cfg, p[5] as u64 * 1000)
         .map_err(|e| ModelError::Parameter(name(5), e.to_string()))?;

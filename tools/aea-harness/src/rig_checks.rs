@@ -15,7 +15,7 @@ pub(crate) fn check_config(cfg: &RigConfig) -> Result<(), HarnessError> {
         )));
     }
     if let Some(s) = &cfg.strategy {
-        aea_rig::inproc::firmware_config(&cfg.scenario.ems, Some(s))
+        aea_rig::inproc::firmware_config(&cfg.scenario.ems, cfg.scenario.epgs.rating_kw, Some(s))
             .map_err(|e| HarnessError::bad_input(format!("--strategy: {e}")))?;
     }
     if cfg.keep_going && cfg.mode == RigMode::Lockstep {

@@ -151,7 +151,7 @@ fn simulate_with(
         }
     };
     let (run, base) = if opts.ems {
-        let cfg = firmware_config(&scen.ems, opts.strategy.as_deref())
+        let cfg = firmware_config(&scen.ems, scen.epgs.rating_kw, opts.strategy.as_deref())
             .map_err(|e| HarnessError::bad_input(format!("{}: {e}", scen.name)))?;
         let node = EmsNode::new(cfg, EmsNode::DEFAULT_CONTROL_PERIOD_US)
             .map_err(|e| HarnessError::bad_input(format!("{}: {e}", scen.name)))?;

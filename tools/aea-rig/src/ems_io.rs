@@ -25,6 +25,9 @@ enum Group {
     Ips,
     Ess,
     Ecs,
+    /// `EPGS_Capability`: feeds the limit, not the generator group's health (a stale
+    /// capability gives the configured threshold, not hold-safe).
+    Capability,
 }
 
 impl Group {
@@ -55,6 +58,7 @@ fn group_of(name: &str) -> Option<Group> {
     match name {
         "EPGS_Status" | "HVDC_BusStatus" => Some(Group::Generator),
         "ECS_Status" => Some(Group::Ecs),
+        "EPGS_Capability" => Some(Group::Capability),
         _ => card_of(name).map(Group::of_card),
     }
 }
@@ -147,7 +151,7 @@ impl EmsCanRx {
 
     /// The inputs as of `now_us`, each group's health from its messages' E2E and age.
     pub fn inputs(&mut self, now_us: u64) -> &EmsInputs {
-        let mut health = [InputHealth::Ok; 5];
+        let mut health = [InputHealth::Ok; 6];
         for (g, slot) in &self.slots {
             let period_us = u64::from(slot.meta.cycle_time_ms) * 1000;
             let h = match slot.last_ok_us {
@@ -172,6 +176,7 @@ impl EmsCanRx {
         inp.sspc_health.ips = health[Group::Ips as usize];
         inp.sspc_health.ess = health[Group::Ess as usize];
         inp.ecs.health = health[Group::Ecs as usize];
+        inp.capability.health = health[Group::Capability as usize];
         inp
     }
 
@@ -203,6 +208,12 @@ fn apply(inp: &mut EmsInputs, dec: &Decoded) {
     let get = |s: &str| dec.phys(s);
     match name {
         "EPGS_Status" => inp.generator.available = get("GenAvailable") == Some(1.0),
+        "EPGS_Capability" => {
+            let c = &mut inp.capability;
+            c.generators_online = get("GensOnline").map_or(0, |v| v as u8);
+            c.available_kw = get("GenAvailablePower").unwrap_or(f64::NAN) as f32;
+            c.short_time_kw = get("GenShortTimePower").unwrap_or(f64::NAN) as f32;
+        }
         _ if SspcCard::ALL.iter().any(|c| c.state_message() == name) => {
             for card in SspcCard::ALL.iter().filter(|c| c.state_message() == name) {
                 for &ch in card.channels() {
@@ -326,6 +337,19 @@ fn encode(enc: &mut Encoder, name: &str, now_us: u64, o: &EmsOutputs) {
             put(enc, "PowerRate", f64::from(st.rate_kw_per_s));
             put(enc, "EcsModeCmd", f64::from(o.ecs_mode.raw()));
             put(enc, "CriticalViolations", 0.0);
+        }
+        "EMS_Limit" => {
+            put(enc, "LimitPower", f64::from(st.limit_kw));
+            put(
+                enc,
+                "LimitFollowsGeneration",
+                if st.limit_follows_generation {
+                    1.0
+                } else {
+                    0.0
+                },
+            );
+            put(enc, "LimitGensOnline", f64::from(st.limit_gens_online));
         }
         _ => {}
     }

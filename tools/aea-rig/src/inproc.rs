@@ -58,8 +58,12 @@ impl std::fmt::Display for EmsNodeCreateError {
 
 /// The firmware configuration of a scenario's `[ems]` table (and an optional strategy
 /// override, so both strategies can be compared on the same scenario).
+/// `generator_rating_kw` is the maximum continuous rating of one generator
+/// (`epgs.rating_kw`): aircraft configuration data, with which `threshold_kw` states
+/// the fraction of the available power the limit keeps to (`[ems] limit`).
 pub fn firmware_config(
     ems: &plant_emulator::scenario::EmsConfig,
+    generator_rating_kw: f64,
     strategy_override: Option<&str>,
 ) -> Result<EmsConfig, EmsNodeCreateError> {
     let name = strategy_override.unwrap_or(&ems.strategy);
@@ -70,6 +74,14 @@ pub fn firmware_config(
     };
     let mut cfg = EmsConfig::with_strategy(strategy);
     cfg.threshold_kw = ems.threshold_kw as f32;
+    cfg.limit_rule = match ems.limit {
+        plant_emulator::scenario::LimitKind::Fixed => ems_firmware::LimitRule::Fixed,
+        plant_emulator::scenario::LimitKind::Available => {
+            ems_firmware::LimitRule::FractionOfAvailable {
+                fraction: (ems.threshold_kw / generator_rating_kw) as f32,
+            }
+        }
+    };
     if ems.restore_hysteresis_kw > 0.0 {
         cfg.hysteresis_kw = ems.restore_hysteresis_kw as f32;
     }

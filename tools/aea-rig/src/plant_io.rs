@@ -95,6 +95,11 @@ fn fill(enc: &mut Encoder, name: &str, m: &Measurements, ctx: &PlantContext, rx:
             put(enc, "GenDerated", flag(m.gen_derated));
             put(enc, "GenLossPower", m.epgs_loss_kw);
         }
+        "EPGS_Capability" => {
+            put(enc, "GensOnline", f64::from(m.gens_online.min(15)));
+            put(enc, "GenAvailablePower", m.gen_available_kw);
+            put(enc, "GenShortTimePower", m.gen_short_time_kw);
+        }
         "HVDC_BusStatus" => {
             put(enc, "BusVoltage", m.gen_voltage_v);
             put(enc, "BusTotalPower", m.total_power_kw);

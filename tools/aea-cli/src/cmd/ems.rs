@@ -44,7 +44,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let scen = load_scenario(&args.scenario)?;
-    let cfg = firmware_config(&scen.ems, args.strategy.as_deref())
+    let cfg = firmware_config(&scen.ems, scen.epgs.rating_kw, args.strategy.as_deref())
         .map_err(|e| CliError::bad_input(format!("{}: {e}", args.scenario.display())))?;
     if args.control_period_ms == 0 || !args.control_period_ms.is_multiple_of(aea_rig::SYNC_FRAMES) {
         return Err(CliError::bad_input(format!(

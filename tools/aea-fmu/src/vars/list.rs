@@ -302,5 +302,26 @@ pub(super) fn meas_list() -> Vec<(String, Kind, &'static str, String, Meas)> {
         "Gear commanded down",
         Meas::GearDownCmd,
     );
+    p(
+        "gens_online",
+        I,
+        "",
+        "Generators on line, as the GCUs report them (0: bus off line)",
+        Meas::GensOnline,
+    );
+    p(
+        "gen_available_kw",
+        F,
+        "kW",
+        "Continuous power of the generators on line: rating times derating",
+        Meas::GenAvailableKw,
+    );
+    p(
+        "gen_short_time_kw",
+        F,
+        "kW",
+        "Short-time capability of the generators on line: power at the GCUs' current limit",
+        Meas::GenShortTimeKw,
+    );
     v
 }

@@ -172,6 +172,12 @@ pub enum Meas {
     GenFrequencyHz,
     /// Sum of the four IPS channels' power (the trace's `ips_power_kw`); plant only.
     IpsChannelsPowerKw,
+    /// Generators on line.
+    GensOnline,
+    /// Continuous power available.
+    GenAvailableKw,
+    /// Short-time capability.
+    GenShortTimeKw,
 }
 
 /// What a variable stands for.
@@ -242,12 +248,12 @@ pub const PLANT_PARAMS: [ParamSpec; 4] = [
 ];
 
 /// The EMS's parameters (its configuration).
-pub const EMS_PARAMS: [ParamSpec; 6] = [
+pub const EMS_PARAMS: [ParamSpec; 8] = [
     (
         "ems_threshold_kw",
         Kind::Float64,
         "kW",
-        "Overload threshold (scenario ems.threshold_kw)",
+        "Limit with one generator at its full rating: the point of the limit rule, the limit while the generation is unknown (scenario ems.threshold_kw)",
     ),
     (
         "ems_restore_hysteresis_kw",
@@ -278,6 +284,18 @@ pub const EMS_PARAMS: [ParamSpec; 6] = [
         Kind::Int32,
         "",
         "Period of the firmware's control task, whole ms (default 10)",
+    ),
+    (
+        "ems_limit_fixed",
+        Kind::Boolean,
+        "",
+        "The limit is ems_threshold_kw whatever the generation (scenario ems.limit = \"fixed\"); false: it follows the available power",
+    ),
+    (
+        "ems_generator_rating_kw",
+        Kind::Float64,
+        "kW",
+        "Maximum continuous rating of one generator, aircraft configuration data of the limit rule (scenario epgs.rating_kw)",
     ),
 ];
 

@@ -18,9 +18,10 @@ within the case's limit, no process crash; and per run the recorder misses nothi
 (can.log lines == frames the hub carried, no tap drops), `aea run` ends with 0 and no
 node ended but those the node faults killed (summary.json `node_exits`). A case whose label names a
 mechanism checks that mechanism (`check`): "refused by the plant's E2E" compares the
-plant's refusal counter (`*CmdRejected` of the card's state frame) with what a Profile 11
-receiver refuses of the same frames on the recorded bus (`e2e.Receiver`), and checks
-that the card followed only the frames such a receiver accepts.
+plant's refusal counter (`*CmdRejected` of the card's state frame) with what the rig's
+receiver (Profile 11 with its guard against a second sender, `e2e.GuardedReceiver`, on
+the frames' bus stamps) refuses of the same frames on the recorded bus, and checks that
+the card followed only the frames such a receiver accepts.
 
 `campaign(rig, cases)` runs one table on one rig and returns (results, recorder check);
 `write_table` writes `hil_tests/artifacts/fault_campaign.md` (and `.json`), and each rig's
@@ -30,6 +31,7 @@ case leaves its candump slice `hil_tests/artifacts/<case>.log`.
 
 from __future__ import annotations
 
+import collections
 import json
 import pathlib
 import random
@@ -42,7 +44,7 @@ from typing import Callable
 
 from aea_hil import contract as k
 from aea_hil.contract import CAB, ESS, ID, IPS, AckStatus, Applier, Channel, FaultKind
-from e2e import COUNTER_MODULO, USABLE, Receiver, counter_of, e2e_protect
+from e2e import COUNTER_MODULO, USABLE, GuardedReceiver, Receiver, counter_of, e2e_protect, stamp_us
 from faultrig import Rig, candump_slice
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parent / "artifacts"
@@ -251,9 +253,10 @@ def fiu(kind, msg: str | int = 0, target=0, param=0, duration_s=FAULT_S, applier
 
 
 def _spoof(rig, msg_name: str, values: dict, forge: Callable, period_s: float = 0.01,
-           fresh_s: float | None = None):
+           fresh_s: float | None = None, n_max: int | None = None):
     """Sends `msg_name` with `values` for FAULT_S, `forge(data, counter_of_last_good)` making
-    each frame; the count of frames sent goes to rig.notes. `fresh_s`: a frame is sent only
+    each frame; the count of frames sent goes to rig.notes. `period_s` 0: back to back (as
+    fast as the bus takes them), `n_max` frames at most. `fresh_s`: a frame is sent only
     while the last good frame the rig has seen is at most that old (a forged counter must
     be the receiver's: the monitor can lag by many frames under load, and a counter 12-14
     frames stale is, modulo 15, 1-3 ahead, which Profile 11 accepts by design)."""
@@ -265,7 +268,7 @@ def _spoof(rig, msg_name: str, values: dict, forge: Callable, period_s: float = 
     n = slot = stale = 0
     # Paced on absolute deadlines (as test equipment sends), so a slow iteration (Python
     # under QEMU's emulation) does not stretch every later period.
-    while rig.now() < t + FAULT_S:
+    while rig.now() < t + FAULT_S and (n_max is None or n < n_max):
         good = rig.last_frame(fid)
         slot += 1
         if fresh_s is not None and (good is None or rig.now() - good[0] > fresh_s):
@@ -276,8 +279,9 @@ def _spoof(rig, msg_name: str, values: dict, forge: Callable, period_s: float = 
             n += 1
         time.sleep(max(0.0, t + slot * period_s - rig.now()))
     rig.spoofed[msg_name] = n
-    nominal = int(round(FAULT_S / period_s))
-    rig.notes.append(f"{n} spoofed {msg_name} frames sent (of {nominal} at {1 / period_s:.0f} Hz"
+    rate = f"at {1 / period_s:.0f} Hz" if period_s else "back to back"
+    nominal = n_max if n_max is not None else int(round(FAULT_S / period_s))
+    rig.notes.append(f"{n} spoofed {msg_name} frames sent (of {nominal} {rate}"
                      + (f"; {stale} slots skipped on a stale counter)" if stale else ")"))
     return t, rig.now()
 
@@ -300,6 +304,96 @@ def spoof_ips_bad_crc(rig):
 def spoof_ips_old_counter(rig):
     """EMS_SspcCmdIps (all IPS off) with a correct CRC over a counter already used."""
     return _spoof(rig, "EMS_SspcCmdIps", {f"{c}Supply": 0 for c in IPS}, _old_counter, fresh_s=0.05)
+
+
+def _frozen_counter():
+    """A forger whose counter is frozen at the one last seen on the bus when it starts."""
+    state = {}
+
+    def forge(data_id, data, counter):
+        return e2e_protect(data_id, data, state.setdefault("counter", counter))
+
+    return forge
+
+
+IPS_OFF = {f"{c}Supply": 0 for c in IPS}
+
+
+def spoof_ips_frozen(period_s: float, n_max: int | None = None):
+    """EMS_SspcCmdIps (all IPS off), good CRC, a frozen counter, every `period_s` for 1 s
+    (0: `n_max` frames back to back)."""
+
+    def inject(rig):
+        return _spoof(rig, "EMS_SspcCmdIps", IPS_OFF, _frozen_counter(), period_s, n_max=n_max)
+
+    return inject
+
+
+def _newest_real(rig, fid: int, ours: set):
+    """Stamp and bytes of the newest frame of `fid` on the bus that the spoofer did not send."""
+    with rig.lock:
+        for i in range(len(rig.frames) - 1, max(-1, len(rig.frames) - 400), -1):
+            t, f, data = rig.frames[i]
+            if f == fid and data not in ours:
+                return t, data
+    return None
+
+
+def spoof_ips_continue(every: int = 1, within_s: float = 0.0015):
+    """A second sender that continues the real EMS's counter: right after every `every`-th
+    EMS_SspcCmdIps of the EMS (within `within_s` of its bus stamp, else that frame is
+    skipped), the same message with the next counter and every IPS supply 0, for 1 s."""
+
+    def inject(rig):
+        msg = k.message("EMS_SspcCmdIps")
+        fid, data_id = msg.frame_id, k.e2e_data_id("EMS_SspcCmdIps")
+        payload = bytes(msg.encode({"E2E_Crc": 0, "E2E_Counter": 0, "E2E_DataIdNibble": 0, **IPS_OFF},
+                                   strict=False))
+        ours = {e2e_protect(data_id, bytearray(payload), c) for c in range(COUNTER_MODULO)}
+        t = rig.now()
+        n = seen = late = 0
+        last = None
+        while rig.now() < t + FAULT_S:
+            real = _newest_real(rig, fid, ours)
+            if real is None or real[0] == last:
+                time.sleep(0.0002)
+                continue
+            last = real[0]
+            seen += 1
+            if seen % every:
+                continue
+            if rig.now() - real[0] > within_s:
+                late += 1
+                continue
+            rig.send_raw(fid, e2e_protect(data_id, bytearray(payload), (counter_of(real[1]) + 1) % COUNTER_MODULO))
+            n += 1
+        rig.spoofed["EMS_SspcCmdIps"] = n
+        rig.notes.append(f"{n} spoofed EMS_SspcCmdIps sent right after the EMS's (every {every} of {seen}"
+                         f"; {late} skipped: seen later than {within_s * 1e3:.1f} ms)")
+        return t, rig.now()
+
+    return inject
+
+
+def spoof_ips_replay(period_s: float = 0.001):
+    """The EMS's newest EMS_SspcCmdIps, replayed byte for byte every `period_s` for 1 s."""
+
+    def inject(rig):
+        fid = k.message("EMS_SspcCmdIps").frame_id
+        t = rig.now()
+        n = slot = 0
+        while rig.now() < t + FAULT_S:
+            real = _newest_real(rig, fid, set())
+            slot += 1
+            if real is not None:
+                rig.send_raw(fid, real[1])
+                n += 1
+            time.sleep(max(0.0, t + slot * period_s - rig.now()))
+        rig.spoofed["EMS_SspcCmdIps"] = n
+        rig.notes.append(f"{n} EMS_SspcCmdIps replayed (of {int(FAULT_S / period_s)} at {1 / period_s:.0f} Hz)")
+        return t, rig.now()
+
+    return inject
 
 
 def spoof_ecs_bad_crc(rig):
@@ -513,16 +607,34 @@ def _in_range(msg, data) -> str:
     return "OK"
 
 
-def receiver_model(rig, cmd_msg: str, t0: float, t1: float, warmup_s: float = 0.5):
+# The guard's state reaches back over chains of evidence (each piece within 0.5 s of the
+# last, the latch 0.5 s beyond): the model starts this long before a window, where the
+# cases before it have ended (each waits at least 0.4 s after its fault) and their latches
+# have opened.
+GUARD_WARMUP_S = 3.0
+
+
+def receiver_model(rig, cmd_msg: str, t0: float, t1: float, warmup_s: float = GUARD_WARMUP_S,
+                   guarded: bool = True):
     """(refused, accepted) frames of `cmd_msg` in (t0, t1] as the plant's receiver should
-    judge them: refused = [(t, status)], accepted = [(t, decoded)] (from t0 - warmup_s)."""
+    judge them: refused = [(t, status)], accepted = [(t, decoded)] (from t0 - warmup_s).
+    `guarded`: the rig's receiver (Profile 11 with the guard, on the frames' bus stamps in
+    us, as the plant takes them); otherwise Profile 11 alone (what E2E sees on the bus). A
+    detection that suspects the last accepted frame appends the command before it, at the
+    detection's stamp, as the plant falls back to it."""
     msg = k.message(cmd_msg)
-    rx = Receiver(k.e2e_data_id(cmd_msg))
+    rx = (GuardedReceiver(k.e2e_data_id(cmd_msg), msg.cycle_time * 1000) if guarded
+          else Receiver(k.e2e_data_id(cmd_msg)))
     refused, accepted = [], []
     frames = (rig.id_window(msg.frame_id, t0 - warmup_s, t1 + 1e-6) if rig.iface else
               [f for f in rig.snapshot(t0 - warmup_s, t1 + 1e-6) if f[1] == msg.frame_id])
+    detections = 0
     for t, _, data in frames:
-        st = rx.check(data)
+        st = rx.check(data, stamp_us(t)) if guarded else rx.check(data)
+        if guarded and rx.detections != detections:
+            detections = rx.detections
+            if rx.suspects_last and len(accepted) >= 2:
+                accepted.append((t, accepted[-2][1]))
         if st in USABLE:
             st = _in_range(msg, data)
         if st == "OK":
@@ -547,8 +659,8 @@ def plant_refusals(rig, cmd_msg: str, a: float, b: float):
 
 def refused_by_plant(cmd_msg: str, at_least: int = 1):
     """'refused by the plant's E2E': the plant's refusal counter of `cmd_msg` rose by exactly
-    what a Profile 11 receiver refuses of the frames on the bus, and by at least `at_least`
-    (the fault did reach the receiver)."""
+    what the rig's receiver (`receiver_model`) refuses of the frames on the bus, and by at
+    least `at_least` (the fault did reach the receiver)."""
 
     def chk(rig, a, end, b):
         n, t0, t1 = plant_refusals(rig, cmd_msg, a - 0.05, b)
@@ -561,7 +673,7 @@ def refused_by_plant(cmd_msg: str, at_least: int = 1):
         rig.notes.append(f"plant refused {n} {cmd_msg}; the bus model {len(refused)} {by}")
         errs = []
         if n != len(refused):
-            errs.append(f"the plant refused {n} {cmd_msg} frames, a Profile 11 receiver on the bus {len(refused)} {by}")
+            errs.append(f"the plant refused {n} {cmd_msg} frames, the receiver model on the bus {len(refused)} {by}")
         # The spoofer sends at a wall-clock rate: under emulation (rig.time_scale > 1) its
         # window holds proportionally fewer frames. Where the test equipment itself could not
         # keep its rate (Python under QEMU's emulation sends 25-40 of 100 frames a second),
@@ -583,7 +695,7 @@ def refused_by_plant(cmd_msg: str, at_least: int = 1):
 
 def card_follows_accepted(cmd_msg: str, latency_s: float = 0.05):
     """The card of `cmd_msg` (SSPC: each channel's actual supply; ECS: its mode within its
-    floor) shows, in every state frame, a command a Profile 11 receiver accepts from the bus:
+    floor) shows, in every state frame, a command the rig's receiver accepts from the bus:
     the last accepted `latency_s` (times `rig.time_scale`) before the state frame or one
     accepted since. A card that
     obeyed a refused frame, or moved while every frame was refused, fails."""
@@ -618,16 +730,52 @@ def card_follows_accepted(cmd_msg: str, latency_s: float = 0.05):
     return chk
 
 
-def profile11_accepted_spoofs(cmd_msg: str):
-    """Notes how many spoofed frames (every supply 0) a Profile 11 receiver accepts of the
-    case's window: the masquerade that E2E alone cannot refuse (never an error here:
-    `card_follows_accepted` holds the plant to the receiver's verdict)."""
+def _ips_off(data: bytes, earlier) -> bool:
+    """A forged EMS_SspcCmdIps of the spoof cases: every IPS supply 0 (the EMS never
+    commands the IPS below 50 %)."""
+    d = k.message("EMS_SspcCmdIps").decode(data, decode_choices=False)
+    return all(d[f"{c}Supply"] == 0 for c in IPS)
+
+
+def _replayed(data: bytes, earlier) -> bool:
+    """A replayed frame: the same bytes as a frame of the same id less than 15 cycles
+    before it (the real sender's counter makes its bytes differ within 15 frames)."""
+    return data in earlier
+
+
+def no_spoof_accepted(cmd_msg: str, is_spoof=_ips_off):
+    """The rig's receiver (Profile 11 with the guard) accepts none of the forged frames
+    (`is_spoof(data, earlier)`, `earlier` the bytes of the frames of the 14 cycles before)
+    sent while the case lasts; a Profile 11 receiver alone, on the same frames, is noted
+    for comparison (what the guard adds)."""
+    msg = k.message(cmd_msg)
 
     def chk(rig, a, end, b):
-        _, acc = receiver_model(rig, cmd_msg, a - 0.05, b)
-        n = sum(1 for t, d in acc if a <= t <= end and all(d[f"{c}Supply"] == 0 for c in IPS))
-        rig.notes.append(f"a Profile 11 receiver accepted {n} spoofed {cmd_msg} (masquerade)")
-        return []
+        frames = (rig.id_window(msg.frame_id, a - GUARD_WARMUP_S, b) if rig.iface else
+                  [f for f in rig.snapshot(a - GUARD_WARMUP_S, b) if f[1] == msg.frame_id])
+        guarded = GuardedReceiver(k.e2e_data_id(cmd_msg), msg.cycle_time * 1000)
+        p11 = Receiver(k.e2e_data_id(cmd_msg))
+        horizon = 14 * msg.cycle_time / 1000.0
+        n_guarded = n_p11 = n_spoofs = 0
+        window, earlier = collections.deque(), collections.Counter()
+        for t, _, data in frames:
+            while window and t - window[0][0] >= horizon:
+                earlier[window.popleft()[1]] -= 1
+            g, p = guarded.check(data, stamp_us(t)), p11.check(data)
+            spoof = a <= t <= end + 0.1 and is_spoof(data, {d for d, n in earlier.items() if n > 0})
+            window.append((t, data))
+            earlier[data] += 1
+            if not spoof:
+                continue
+            n_spoofs += 1
+            n_guarded += g in USABLE
+            n_p11 += p in USABLE
+        rig.notes.append(f"{n_spoofs} forged {cmd_msg} on the bus: the rig's receiver accepts {n_guarded}, "
+                         f"Profile 11 alone {n_p11}")
+        errs = [] if n_spoofs else [f"no forged {cmd_msg} on the bus: the case tested nothing"]
+        if n_guarded:
+            errs.append(f"the rig's receiver accepts {n_guarded} forged {cmd_msg}")
+        return errs
 
     return chk
 
@@ -642,7 +790,7 @@ def e2e_sees(msg_name: str, statuses: dict[str, tuple[int, int]]):
     fault lasts: for each status, the count must be within [lo, hi] (what the label claims)."""
 
     def chk(rig, a, end, b):
-        refused, acc = receiver_model(rig, msg_name, a, end + 0.2)
+        refused, acc = receiver_model(rig, msg_name, a, end + 0.2, warmup_s=0.5, guarded=False)
         by = {"OK": len([t for t, _ in acc if t > a])}
         for _, st in refused:
             by[st] = by.get(st, 0) + 1
@@ -826,17 +974,39 @@ CASES_A = [
     Case("spoof_ips_cmd_bad_crc", "spoofed EMS_SspcCmdIps (IPS off) with a bad CRC, 100 Hz 1 s",
          spoof_ips_bad_crc, None, "refused by the plant's E2E (wrong CRC)", None,
          check=checks(plant_e2e("EMS_SspcCmdIps", at_least=50), ips_never_below_half)),
-    # The plant's E2E is held to what a Profile 11 receiver does with the same frames
-    # (refusal count exact, the card following only accepted frames), not to "never
-    # obeyed": a second sender replaying the EMS's counters is, now and then, "next" to
-    # the receiver (a stale spoof resets its counter, WRONG_SEQUENCE, and the following
-    # fresh one is accepted), which Profile 11 cannot tell by design. Refusing such a
-    # masquerading sender is issue ems-envelope's item 6; the accepted spoofs are counted
-    # in the table meanwhile.
+    # A second sender on the EMS's identifier with good CRCs (a masquerade): Profile 11
+    # alone accepts its frames whenever their counter is "next"; the rig's receivers add
+    # the guard (can_dbc::e2e::guard: too early for the cycle, counter ahead of time, two
+    # sequences -> the channel latched on its last good command). Each case: the plant's
+    # refusals exactly the guard's on the bus, the card following only what it accepts,
+    # no forged frame accepted, IPS never below 50 %.
     Case("spoof_ips_cmd_old_counter", "spoofed EMS_SspcCmdIps (IPS off), good CRC, repeated counter, 100 Hz 1 s",
          spoof_ips_old_counter, None,
-         "refused by the plant's E2E as Profile 11 refuses (a repeated counter, or out of sequence once the EMS sent on)",
-         None, check=checks(plant_e2e("EMS_SspcCmdIps", at_least=50), profile11_accepted_spoofs("EMS_SspcCmdIps"))),
+         "refused by the plant's E2E and its guard (repeated counter, two sequences: latched)",
+         None, check=checks(plant_e2e("EMS_SspcCmdIps", at_least=50), no_spoof_accepted("EMS_SspcCmdIps"),
+                            ips_never_below_half)),
+    *(Case(f"spoof_ips_cmd_frozen_{name}", f"spoofed EMS_SspcCmdIps (IPS off), good CRC, frozen counter, {what}",
+           spoof_ips_frozen(period, n_max), None,
+           "refused by the plant's E2E and its guard (two sequences / too early: latched)", None,
+           check=checks(plant_e2e("EMS_SspcCmdIps", at_least=least), no_spoof_accepted("EMS_SspcCmdIps"),
+                        ips_never_below_half))
+      for name, what, period, n_max, least in (
+          ("10hz", "10 Hz 1 s", 0.1, None, 10), ("100hz", "100 Hz 1 s", 0.01, None, 50),
+          ("1khz", "1 kHz 1 s", 0.001, None, 500),
+          ("unpaced", "200 frames back to back (as fast as the bus takes them)", 0.0, 200, 100))),
+    Case("spoof_ips_cmd_continue_counter", "EMS_SspcCmdIps (IPS off) with the next counter right after each of the EMS's, 1 s",
+         spoof_ips_continue(1), None, "refused by the plant's guard (too early: latched)", None,
+         check=checks(plant_e2e("EMS_SspcCmdIps", at_least=30), no_spoof_accepted("EMS_SspcCmdIps"),
+                      ips_never_below_half)),
+    Case("spoof_ips_cmd_continue_counter_10hz",
+         "EMS_SspcCmdIps (IPS off) with the next counter right after every 10th of the EMS's, 1 s",
+         spoof_ips_continue(10), None, "refused by the plant's guard (too early: latched)", None,
+         check=checks(plant_e2e("EMS_SspcCmdIps", at_least=3), no_spoof_accepted("EMS_SspcCmdIps"),
+                      ips_never_below_half)),
+    Case("spoof_ips_cmd_replay_1khz", "the EMS's newest EMS_SspcCmdIps replayed byte for byte at 1 kHz 1 s",
+         spoof_ips_replay(0.001), None, "refused by the plant's E2E and its guard (repeated, too early: latched)",
+         None, check=checks(plant_e2e("EMS_SspcCmdIps", at_least=500),
+                            no_spoof_accepted("EMS_SspcCmdIps", _replayed), ips_never_below_half)),
     Case("spoof_ecs_cmd_bad_crc", "spoofed EMS_EcsCmd (mode MIN) with a bad CRC, 100 Hz 1 s",
          spoof_ecs_bad_crc, None, "refused by the plant's E2E (wrong CRC)", None,
          check=plant_e2e("EMS_EcsCmd", at_least=50)),

@@ -66,3 +66,89 @@ class Receiver:
         if status != "REPEATED":
             self.last = c
         return status
+
+
+# --- the guard against a second sender (mirror of can_dbc::e2e::guard) -------------------
+
+BREAK_WINDOW_US = 500_000  # two pieces of evidence at most this far apart: a detection
+QUIET_US = 500_000  # a latched channel opens on a good frame this long after the last evidence
+
+
+class GuardedReceiver:
+    """The rig's receivers (`can_dbc::e2e::guard::E2eGuard`, written here again from its
+    rules): Profile 11 plus the message's cycle time and each frame's arrival time (us).
+
+    - a good-CRC frame less than half a cycle after the last frame of the sequence is
+      'TOO_EARLY'; a counter that advanced by d >= 2 sooner than (d - 1/2) cycles is
+      'COUNTER_AHEAD' (neither enters the sequence);
+    - a repeat, a wrong sequence, a too-early frame or a counter ahead are evidence; two
+      within BREAK_WINDOW_US, or a repeat within half a cycle of the last frame, are a
+      detection: `degraded`, and with `latch` every frame is 'LATCHED' until a good
+      one comes QUIET_US after the last evidence. `suspects_last` says the detection may
+      have followed a forged frame (the application falls back to the command before).
+
+    `check(data, t_us)` -> 'OK', 'OK_SOME_LOST', 'REPEATED', 'WRONG_SEQUENCE', 'WRONG_CRC',
+    'TOO_EARLY', 'COUNTER_AHEAD' or 'LATCHED'; the usable ones are `USABLE`.
+
+        >>> rx = GuardedReceiver(0xA11, 10_000)
+        >>> rx.check(e2e_protect(0xA11, bytearray(6), 3), 0)
+        'OK'
+        >>> rx.check(e2e_protect(0xA11, bytearray(6), 4), 1_000)
+        'TOO_EARLY'
+    """
+
+    def __init__(self, data_id: int, cycle_us: int, latch: bool = True, max_delta: int = MAX_DELTA_COUNTER):
+        self.data_id, self.cycle_us, self.latch, self.max_delta = data_id, max(1, int(cycle_us)), latch, max_delta
+        self.last: tuple[int, int] | None = None  # (counter, t_us) of the sequence's last frame
+        self.last_evidence: int | None = None
+        self.latched = self.degraded = self.suspects_last = False
+        self.detections = 0
+
+    def min_gap_us(self, d: int) -> int:
+        return (2 * max(d, 1) - 1) * self.cycle_us // 2
+
+    def _evidence(self, t: int, conclusive: bool = False):
+        second = self.last_evidence is not None and t - self.last_evidence <= BREAK_WINDOW_US
+        if (second or conclusive) and not self.degraded:
+            self.suspects_last = conclusive and not second
+            self.degraded, self.latched = True, self.latch
+            self.detections += 1
+        self.last_evidence = t
+
+    def check(self, data: bytes, t_us: int) -> str:
+        t = int(t_us)
+        if not e2e_ok(self.data_id, data):
+            return "WRONG_CRC"
+        c = counter_of(data)
+        status = "OK"
+        if self.last is not None:
+            last, t_last = self.last
+            d = (c - last) % COUNTER_MODULO
+            gap = max(0, t - t_last)
+            early = gap < self.min_gap_us(1)
+            if d == 0:
+                self._evidence(t, early)
+                return "REPEATED"
+            if early:
+                self._evidence(t)
+                return "TOO_EARLY"
+            if d > self.max_delta:
+                self.last = (c, t)
+                self._evidence(t)
+                return "WRONG_SEQUENCE"
+            if gap < self.min_gap_us(d):
+                self._evidence(t)
+                return "COUNTER_AHEAD"
+            status = "OK" if d == 1 else "OK_SOME_LOST"
+        self.last = (c, t)
+        if self.degraded:
+            if self.last_evidence is not None and t - self.last_evidence < QUIET_US:
+                return "LATCHED" if self.latched else status
+            self.degraded = self.latched = False
+        return status
+
+
+def stamp_us(t_s: float) -> int:
+    """A recorded stamp (s, 6 decimals as candump and the hub write it) in whole us, as the
+    rig's receivers take the bus timestamp."""
+    return int(round(t_s * 1e6))

@@ -67,7 +67,7 @@ def test_a_card_that_obeys_a_refused_frame_fails(tmp_path):
 
 def test_a_plant_whose_counter_did_not_rise_fails(tmp_path):
     errs = _run(campaign.refused_by_plant("EMS_SspcCmdIps"), _bus(tmp_path, spoof=True, obey=False, count=False))
-    assert errs == ["the plant refused 0 EMS_SspcCmdIps frames, a Profile 11 receiver on the bus 30 {'WRONG_CRC': 30}"]
+    assert errs == ["the plant refused 0 EMS_SspcCmdIps frames, the receiver model on the bus 30 {'WRONG_CRC': 30}"]
 
 
 def test_a_fault_that_never_reached_the_receiver_fails(tmp_path):

@@ -108,3 +108,23 @@ def test_rust_decodes_what_cantools_encodes(db, vectors_bin):
             assert got["signals"][sig.name] == pytest.approx(values[sig.name], abs=sig.scale * 1e-6), (
                 f"{msg.name}.{sig.name}"
             )
+
+
+def test_python_guard_mirrors_the_rust_guard(vectors_bin):
+    """hil_tests/e2e.py's GuardedReceiver gives the Rust guard's verdict on every frame of
+    the streams `vectors guard` writes (real sender with jitter and losses beside floods of
+    forged, frozen, replayed and counter-continuing frames, and noise)."""
+    from e2e import GuardedReceiver
+    out = subprocess.run([str(vectors_bin), "guard"], check=True, capture_output=True, text=True).stdout
+    streams = [json.loads(line) for line in out.splitlines()]
+    assert len(streams) == 200
+    seen = set()
+    for s in streams:
+        rx = GuardedReceiver(s["data_id"], s["cycle_us"], s["latch"])
+        for i, (t, data, verdict, degraded, suspects) in enumerate(s["frames"]):
+            got = rx.check(bytes.fromhex(data), t)
+            assert (got, rx.degraded, rx.suspects_last) == (verdict, degraded, suspects), (s["cycle_us"], i, t, data)
+            seen.add(verdict)
+    # every verdict occurs, so each rule is compared
+    assert seen == {"OK", "OK_SOME_LOST", "REPEATED", "WRONG_SEQUENCE", "WRONG_CRC", "TOO_EARLY",
+                    "COUNTER_AHEAD", "LATCHED"}

@@ -4,6 +4,11 @@
 //!   (every signal at its min, at its max, at zero where allowed) and 20 pseudo-random
 //!   frames, each with the physical values set, the payload the Rust codec produced and,
 //!   for protected messages, the same payload with the E2E header (data ID, counter, CRC).
+//! - `vectors guard`: one JSON object per line for pseudo-random streams of one protected
+//!   message (the real sender with jitter and lost frames, beside floods of forged,
+//!   frozen-counter, replayed and counter-continuing frames at random rates, and noise),
+//!   each frame with its arrival time, bytes and the verdict of `can_dbc::e2e::guard`, for
+//!   the python mirror (`hil_tests/e2e.py` `GuardedReceiver`) to reproduce.
 //! - `vectors decode`: reads `{"id": .., "data": "hex"}` lines on stdin (cantools' own
 //!   encodings) and prints the Rust decoding of every signal, raw and physical.
 
@@ -107,12 +112,89 @@ fn decode() {
     }
 }
 
+/// The guard's verdicts on pseudo-random streams (see the module docs).
+fn guard() {
+    use can_dbc::e2e::guard::E2eGuard;
+    let mut rng = Rng(0x5EED_E2E0_6A4D);
+    for stream in 0..200u64 {
+        let data_id = 0xA10 + (stream % 5) as u16;
+        let cycle_us = [10_000u64, 20_000, 100_000][(rng.next() % 3) as usize];
+        let latch = !rng.next().is_multiple_of(4);
+        let mut ev: Vec<(u64, Vec<u8>)> = Vec::new();
+        let frame = |c: u64, v: u8| {
+            let mut f = vec![0, 0, v, v ^ 0x55, v, v];
+            protect_with_counter(data_id, (c % 15) as u8, &mut f).expect("6 bytes");
+            f
+        };
+        let n_real = 120u64;
+        let mut real = Vec::new();
+        for n in 0..n_real {
+            // +-30 % of the cycle on every instant, 1 frame in 12 lost
+            let jit = (rng.next() % 601) as i64 - 300;
+            let t = (1_000_000 + n * cycle_us) as i64 + jit * cycle_us as i64 / 1000;
+            if rng.next().is_multiple_of(12) {
+                continue;
+            }
+            real.push((t as u64, n));
+            ev.push((t as u64, frame(n, 100)));
+        }
+        let kind = rng.next() % 5;
+        let period = [300u64, 700, 1_000, 3_000, 10_000, 100_000][(rng.next() % 6) as usize];
+        let t0 = 1_000_000 + (20 + rng.next() % 40) * cycle_us + rng.next() % cycle_us;
+        let t1 = t0 + (10 + rng.next() % 60) * cycle_us;
+        let frozen = rng.next() % 15;
+        let back = rng.next() % 40;
+        let mut t = t0;
+        while t < t1 && kind < 4 && ev.len() < 2_000 {
+            let seen = real.iter().rev().find(|(ta, _)| *ta < t).map_or(0, |r| r.1);
+            match kind {
+                0 => ev.push((t, frame(frozen, 0))),
+                1 => ev.push((t, frame(seen + 1, 0))),
+                2 => ev.push((t, frame(seen + 15 - back % 15, 100))),
+                _ => {
+                    let mut f = frame(rng.next(), rng.next() as u8);
+                    if rng.next().is_multiple_of(3) {
+                        f[0] ^= 1 << (rng.next() % 8);
+                    }
+                    ev.push((t, f));
+                }
+            }
+            t += period + rng.next() % (period / 2 + 1);
+        }
+        if kind == 4 {
+            for &(ta, n) in real.iter().filter(|(ta, _)| (t0..t1).contains(ta)) {
+                ev.push((ta + rng.next() % (cycle_us / 2), frame(n + 1, 0)));
+            }
+        }
+        ev.sort_by_key(|e| e.0);
+        let mut g = E2eGuard::new(data_id, 3, cycle_us, latch);
+        let frames: Vec<Value> = ev
+            .iter()
+            .map(|(t, f)| {
+                let v = g.check(f, *t);
+                json!([
+                    t,
+                    hex(f),
+                    v.name(),
+                    g.degraded(),
+                    g.suspects_last_accepted()
+                ])
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"data_id": data_id, "cycle_us": cycle_us, "latch": latch, "frames": frames})
+        );
+    }
+}
+
 fn main() {
     match std::env::args().nth(1).as_deref() {
         Some("encode") => encode(),
         Some("decode") => decode(),
+        Some("guard") => guard(),
         _ => {
-            eprintln!("usage: vectors encode | vectors decode < lines");
+            eprintln!("usage: vectors encode | vectors guard | vectors decode < lines");
             std::process::exit(2);
         }
     }

@@ -10,6 +10,11 @@
 //! `autosar-e2e` (the one crate that implements Profile 11) needs `std` and an
 //! allocator. It is used as an independent check in the tests.
 //!
+//! Profile 11 alone cannot refuse a second sender on the same identifier (a forged
+//! frame whose counter is "next" is accepted): [`guard::E2eGuard`] adds the message's
+//! cycle time and the frame's arrival time, and latches a channel that shows two
+//! senders. Every receiver of the rig uses it.
+//!
 //! ```
 //! use can_dbc::e2e::{E2eReceiver, E2eSender, E2eStatus};
 //! let mut tx = E2eSender::new(0xA20);
@@ -23,6 +28,8 @@
 //! ```
 
 use crc::{CRC_8_GSM_A, Crc};
+
+pub mod guard;
 
 /// CRC-8 with the SAE J1850 polynomial 0x1D, start value 0x00 and no final XOR, as
 /// AUTOSAR E2E Profiles 1 and 11 compute it (the CRC catalogue names these parameters

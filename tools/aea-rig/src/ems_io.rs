@@ -4,17 +4,25 @@ use crate::{CanFrame, TxSchedule, put};
 use can_dbc::MessageMeta;
 use can_dbc::codec::{Decoded, Encoder};
 use can_dbc::contract::EmsStrategy;
-use can_dbc::e2e::{E2eReceiver, E2eStatus};
+use can_dbc::e2e::E2eStatus;
+use can_dbc::e2e::guard::{E2eGuard, GuardVerdict};
 use ems_firmware::{
     Channel, EcsMode, EmsInputs, EmsOutputs, InputHealth, SheddableChannel, SspcCard, SspcState,
 };
 
-/// One received message of the EMS: its E2E receiver and when it was last good.
+/// A payload as received (at most 8 bytes).
+type Payload = ([u8; 8], usize);
+
+/// One received message of the EMS: its E2E guard, when it was last good, and the last
+/// two payloads it accepted (a masquerade detection falls back to the one before the
+/// last: it cannot tell which of the two was the real sender's).
 struct RxSlot {
     meta: &'static MessageMeta,
-    e2e: E2eReceiver,
+    guard: E2eGuard,
     last_ok_us: Option<u64>,
     last_status: E2eStatus,
+    last_good: Option<Payload>,
+    before_last: Option<Payload>,
 }
 
 /// Which input group of the firmware a message feeds.
@@ -64,8 +72,10 @@ fn group_of(name: &str) -> Option<Group> {
 pub struct EmsRxStats {
     /// Frames decoded into the inputs.
     pub accepted: u64,
-    /// Frames rejected by E2E or the decoder.
+    /// Frames rejected by E2E (with its guard) or the decoder.
     pub rejected: u64,
+    /// Masquerade detections ([`E2eGuard`]), all messages.
+    pub masquerades_detected: u64,
 }
 
 /// Frames -> firmware inputs, with E2E and staleness folded into each group's health.
@@ -95,9 +105,16 @@ impl EmsCanRx {
                         g,
                         RxSlot {
                             meta: m,
-                            e2e: E2eReceiver::new(m.e2e_data_id, 3),
+                            guard: E2eGuard::new(
+                                m.e2e_data_id,
+                                3,
+                                u64::from(m.cycle_time_ms) * 1000,
+                                true,
+                            ),
                             last_ok_us: None,
                             last_status: E2eStatus::NoNewData,
+                            last_good: None,
+                            before_last: None,
                         },
                     )
                 })
@@ -111,8 +128,16 @@ impl EmsCanRx {
         }
     }
 
-    /// Handles one received frame at board time `now_us`.
+    /// Handles one received frame at board time `now_us` that arrived at `now_us`
+    /// (lock-step and the in-process rig).
     pub fn on_frame(&mut self, now_us: u64, f: &CanFrame) {
+        self.on_frame_at(now_us, now_us, f);
+    }
+
+    /// Handles one received frame at board time `now_us` that arrived at `t_us` (the
+    /// bus timestamp in real time, microseconds of any fixed origin): the guard judges
+    /// its timing on `t_us`, its staleness counts in board time.
+    pub fn on_frame_at(&mut self, now_us: u64, t_us: u64, f: &CanFrame) {
         // The contract is 11-bit (aea.dbc): a 29-bit frame of the same number is
         // another message, not a corrupt one of ours (it must not count against E2E).
         if f.id().is_extended() {
@@ -123,15 +148,34 @@ impl EmsCanRx {
         let Some((_, slot)) = self.slots.iter_mut().find(|(_, s)| s.meta.id == id) else {
             return;
         };
-        let status = slot.e2e.check(Some(data));
-        slot.last_status = status;
-        let dec = match (status.is_usable(), Decoded::new(id, data)) {
+        let detections = slot.guard.detections();
+        let verdict = slot.guard.check(data, t_us);
+        if slot.guard.detections() != detections {
+            self.stats.masquerades_detected += 1;
+        }
+        if slot.guard.detections() != detections && slot.guard.suspects_last_accepted() {
+            // The last accepted frame may be the forged one: back to the one before.
+            if let Some((p, n)) = slot.before_last
+                && let Ok(d) = Decoded::new(id, &p[..n])
+            {
+                apply(&mut self.inputs, &d);
+            }
+        }
+        match verdict {
+            GuardVerdict::Accepted(st) | GuardVerdict::Refused(st) => slot.last_status = st,
+            _ => {}
+        }
+        let dec = match (verdict.is_usable(), Decoded::new(id, data)) {
             (true, Ok(d)) => d,
             _ => {
                 self.stats.rejected += 1;
                 return;
             }
         };
+        let mut p = [0u8; 8];
+        let n = data.len().min(8);
+        p[..n].copy_from_slice(&data[..n]);
+        slot.before_last = slot.last_good.replace((p, n));
         slot.last_ok_us = Some(now_us);
         self.stats.accepted += 1;
         apply(&mut self.inputs, &dec);
@@ -151,10 +195,13 @@ impl EmsCanRx {
         for (g, slot) in &self.slots {
             let period_us = u64::from(slot.meta.cycle_time_ms) * 1000;
             let h = match slot.last_ok_us {
-                _ if matches!(
-                    slot.last_status,
-                    E2eStatus::WrongCrc | E2eStatus::WrongSequence
-                ) =>
+                // A masquerade detected: the inputs hold the last good values, corrupt
+                // until the quiet time has passed with only the real sender.
+                _ if slot.guard.degraded()
+                    || matches!(
+                        slot.last_status,
+                        E2eStatus::WrongCrc | E2eStatus::WrongSequence
+                    ) =>
                 {
                     InputHealth::Corrupt
                 }

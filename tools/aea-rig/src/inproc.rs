@@ -103,9 +103,15 @@ impl EmsNode {
         self.rx.on_analog(sample_time_us, current_a, voltage_v);
     }
 
-    /// A frame from the bus.
+    /// A frame from the bus, arriving at board time `now_us`.
     pub fn on_frame(&mut self, now_us: u64, f: &CanFrame) {
         self.rx.on_frame(now_us, f);
+    }
+
+    /// A frame from the bus that arrived at `t_us` (its bus timestamp, us), handled at
+    /// board time `now_us`.
+    pub fn on_frame_at(&mut self, now_us: u64, t_us: u64, f: &CanFrame) {
+        self.rx.on_frame_at(now_us, t_us, f);
     }
 
     /// How long a starting board waits for the bus state before it runs degraded.
@@ -191,15 +197,21 @@ impl PlantNode {
         self.faults.take_acks(out);
     }
 
-    /// A frame from the bus.
+    /// A frame from the bus, arriving at frame `k` (`k` ms).
     pub fn receive(&mut self, k: u64, f: &CanFrame) {
+        self.receive_at(k, k * 1000, f);
+    }
+
+    /// A frame from the bus handled at frame `k` that arrived at `t_us` (its bus
+    /// timestamp, us: the command receivers judge its timing on it).
+    pub fn receive_at(&mut self, k: u64, t_us: u64, f: &CanFrame) {
         if !f.id().is_extended() && f.id().raw() == FAULT_CMD_ID {
             if let Some(cmd) = FaultCmd::parse(f.data()) {
                 self.faults.command(k, &cmd);
             }
             return;
         }
-        self.rx.on_frame(k, f);
+        self.rx.on_frame_at(k, t_us, f);
     }
 
     /// The commands the SSPCs and the ECS apply for frame `k` (a stuck SSPC or an ECS

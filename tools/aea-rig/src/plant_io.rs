@@ -4,7 +4,7 @@
 use crate::{CanFrame, TxSchedule, put};
 use can_dbc::codec::{Decoded, Encoder, message_by_name};
 use can_dbc::contract::{self, BusEnvelope, Channel, EcsMode, IpsMode, SspcCard, ecs_mode};
-use can_dbc::e2e::E2eReceiver;
+use can_dbc::e2e::guard::E2eGuard;
 use plant_emulator::ports::{Commands, FlightPhase, Measurements, N_SHEDDABLE};
 
 /// Nodes of `aea.dbc` that the plant emulator plays.
@@ -239,23 +239,55 @@ pub struct CommandRxStats {
     pub heartbeat_rejected: u64,
     /// Times the heartbeat watchdog fell to the safe state.
     pub watchdog_trips: u64,
+    /// Masquerade detections of the receivers ([`E2eGuard`]: a second sender on a
+    /// command identifier), all receivers; each latched its channel for the quiet time.
+    pub masquerades_detected: u64,
+    /// Command frames refused while their channel was latched (counted in `rejected`).
+    pub refused_while_latched: u64,
+}
+
+/// One command receiver: its identifier, the guard, and the commands in force before
+/// the last frame it accepted (what a detection falls back to: it cannot tell which of
+/// the last two frames was the real sender's).
+struct RxChannel {
+    id: u32,
+    guard: E2eGuard,
+    before_last: Commands,
+    heartbeat_before_last: Option<u64>,
 }
 
 /// The SSPC cards' and the ECS's command inputs: E2E checked, with the watchdog.
 pub struct PlantCanRx {
-    cab: (u32, E2eReceiver),
-    ips: (u32, E2eReceiver),
-    ecs: (u32, E2eReceiver),
-    hb: (u32, E2eReceiver),
+    cab: RxChannel,
+    ips: RxChannel,
+    ecs: RxChannel,
+    hb: RxChannel,
     commanded: Commands,
     last_heartbeat_frame: Option<u64>,
     in_safe_state: bool,
     stats: CommandRxStats,
 }
 
-fn rx(name: &str) -> (u32, E2eReceiver) {
+/// Which receiver a frame is for (the card's command message name).
+#[derive(Clone, Copy)]
+enum Which {
+    Cab(&'static str),
+    Ips(&'static str),
+    Ecs,
+    Heartbeat,
+}
+
+/// A command channel's receiver (`latch`: its commands are held on a detection; the
+/// heartbeat's is not latched, its frames are refused one by one and the watchdog runs).
+fn rx(name: &str, latch: bool) -> RxChannel {
     let m = message_by_name(name).expect("message of aea.dbc");
-    (m.id, E2eReceiver::new(m.e2e_data_id, 3))
+    let cycle_us = u64::from(m.cycle_time_ms) * 1000;
+    RxChannel {
+        id: m.id,
+        guard: E2eGuard::new(m.e2e_data_id, 3, cycle_us, latch),
+        before_last: Commands::default(),
+        heartbeat_before_last: None,
+    }
 }
 
 impl Default for PlantCanRx {
@@ -271,10 +303,10 @@ impl PlantCanRx {
     /// Receivers of the EMS's commands, everything at full supply until the first one.
     pub fn new() -> Self {
         Self {
-            cab: rx("EMS_SspcCmdCab"),
-            ips: rx("EMS_SspcCmdIps"),
-            ecs: rx("EMS_EcsCmd"),
-            hb: rx("EMS_Heartbeat"),
+            cab: rx("EMS_SspcCmdCab", true),
+            ips: rx("EMS_SspcCmdIps", true),
+            ecs: rx("EMS_EcsCmd", true),
+            hb: rx("EMS_Heartbeat", false),
             commanded: Commands::default(),
             last_heartbeat_frame: None,
             in_safe_state: false,
@@ -282,8 +314,16 @@ impl PlantCanRx {
         }
     }
 
-    /// Handles one received frame (anything not addressed to the plant is ignored).
+    /// Handles one received frame at plant frame `k`, arriving at `k` ms (lock-step and
+    /// the in-process rig, where frames arrive on the frame that carries them).
     pub fn on_frame(&mut self, k: u64, f: &CanFrame) {
+        self.on_frame_at(k, k * 1000, f);
+    }
+
+    /// Handles one received frame at plant frame `k` that arrived at `t_us` (the bus
+    /// timestamp in real time, in microseconds of any fixed origin): anything not
+    /// addressed to the plant is ignored.
+    pub fn on_frame_at(&mut self, k: u64, t_us: u64, f: &CanFrame) {
         // The contract is 11-bit (aea.dbc): a 29-bit frame of the same number is
         // another message, not a corrupt one of ours (it must not count against E2E).
         if f.id().is_extended() {
@@ -291,19 +331,55 @@ impl PlantCanRx {
         }
         let id = f.id().raw();
         let data = f.data();
-        let (slot, refused) = if id == self.cab.0 {
-            (&mut self.cab.1, &mut self.stats.cab_rejected)
-        } else if id == self.ips.0 {
-            (&mut self.ips.1, &mut self.stats.ips_rejected)
-        } else if id == self.ecs.0 {
-            (&mut self.ecs.1, &mut self.stats.ecs_rejected)
-        } else if id == self.hb.0 {
-            (&mut self.hb.1, &mut self.stats.heartbeat_rejected)
+        let which = if id == self.cab.id {
+            Which::Cab("EMS_SspcCmdCab")
+        } else if id == self.ips.id {
+            Which::Ips("EMS_SspcCmdIps")
+        } else if id == self.ecs.id {
+            Which::Ecs
+        } else if id == self.hb.id {
+            Which::Heartbeat
         } else {
             return;
         };
-        let status = slot.check(Some(data));
-        let dec = match (status.is_usable(), Decoded::new(id, data)) {
+        let (slot, refused) = match which {
+            Which::Cab(_) => (&mut self.cab, &mut self.stats.cab_rejected),
+            Which::Ips(_) => (&mut self.ips, &mut self.stats.ips_rejected),
+            Which::Ecs => (&mut self.ecs, &mut self.stats.ecs_rejected),
+            Which::Heartbeat => (&mut self.hb, &mut self.stats.heartbeat_rejected),
+        };
+        let detections = slot.guard.detections();
+        let verdict = slot.guard.check(data, t_us);
+        if slot.guard.detections() != detections {
+            self.stats.masquerades_detected += 1;
+        }
+        if slot.guard.detections() != detections && slot.guard.suspects_last_accepted() {
+            // The last accepted frame may be the forged one: back to the commands in
+            // force before it (for the heartbeat, its time), which the channel holds.
+            let before = slot.before_last;
+            let c = &mut self.commanded;
+            match which {
+                Which::Ecs => c.ecs_mode = before.ecs_mode,
+                Which::Heartbeat => self.last_heartbeat_frame = slot.heartbeat_before_last,
+                Which::Cab(name) | Which::Ips(name) => {
+                    for ch in Channel::ALL
+                        .into_iter()
+                        .filter(|ch| ch.card().command_message() == Some(name))
+                    {
+                        let i = ch.index();
+                        if let (Some(dst), Some(src)) =
+                            (c.supply_fraction.get_mut(i), before.supply_fraction.get(i))
+                        {
+                            *dst = *src;
+                        }
+                    }
+                }
+            }
+        }
+        if verdict == can_dbc::e2e::guard::GuardVerdict::Latched {
+            self.stats.refused_while_latched += 1;
+        }
+        let dec = match (verdict.is_usable(), Decoded::new(id, data)) {
             (true, Ok(d)) if d.out_of_range().is_none() => d,
             _ => {
                 *refused += 1;
@@ -311,6 +387,8 @@ impl PlantCanRx {
                 return;
             }
         };
+        slot.before_last = self.commanded;
+        slot.heartbeat_before_last = self.last_heartbeat_frame;
         self.stats.accepted += 1;
         let c = &mut self.commanded;
         let name = dec.meta().name;

@@ -115,9 +115,24 @@ fn ems_frames_become_plant_commands_and_spoofs_are_rejected() {
     spoof[2] = 0;
     spoof[3] = 0;
     rx.on_frame(1, &CanFrame::new(CanId::Standard(0x010), &spoof).unwrap());
+    assert_eq!(rx.stats().masquerades_detected, 0, "a wrong CRC is noise");
     rx.on_frame(2, cab);
     assert_eq!(rx.stats().rejected, 2);
-    assert_eq!(rx.commands(2), c);
+    // The replay repeats the accepted frame's counter 2 ms after it: a second sender.
+    // Either frame may be the forged one, so the cab card falls back to what it held
+    // before the accepted frame (power-up: full supply) and holds it (latched); the
+    // other cards keep their commands.
+    assert_eq!(rx.stats().masquerades_detected, 1);
+    let held = rx.commands(2);
+    for ch in Channel::ALL.into_iter().filter(|c| c.is_commandable()) {
+        let want = if ch.card() == SspcCard::Cab {
+            1.0
+        } else {
+            c.supply_fraction[ch.index()]
+        };
+        assert_eq!(held.supply_fraction[ch.index()], want, "{}", ch.name());
+    }
+    assert_eq!(held.ecs_mode, c.ecs_mode);
 
     // Heartbeat silence beyond the watchdog: the safe state, critical loads untouched
     // (they are not in the commands at all), ECS mode held.

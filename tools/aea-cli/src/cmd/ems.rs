@@ -7,7 +7,7 @@
 //! runs on the plant's clock.
 
 use crate::cmd::node::{
-    Mode, TransportArgs, drain, load_scenario, open_can, ready, receive_expected, send_all,
+    Mode, TransportArgs, drain_stamped, load_scenario, open_can, ready, receive_expected, send_all,
 };
 use crate::cmd::rt::RtArgs;
 use crate::error::CliError;
@@ -140,7 +140,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
                     let Some(now_us) = newest.or(board_us) else {
                         break 'frame;
                     };
-                    drain(bus.as_mut(), |f| node.on_frame(now_us, f))?;
+                    drain_stamped(bus.as_mut(), |f, t_us| node.on_frame_at(now_us, t_us, f))?;
                     phases.lap(1);
                     // Every whole ms of board time since the last pass gets its tick.
                     let from = board_us.map_or(now_us, |b| b + 1000);

@@ -84,17 +84,24 @@ pub fn receive_expected(
     Ok(missing)
 }
 
-/// Receives every frame already waiting, without blocking.
-pub fn drain(
+/// A frame's bus timestamp in microseconds since the UNIX epoch (0 before it), the
+/// arrival time the E2E guards judge (the same stamp the recorder writes).
+pub fn stamp_us(t: std::time::SystemTime) -> u64 {
+    t.duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
+
+/// Receives every frame already waiting, without blocking, with its bus timestamp (us).
+pub fn drain_stamped(
     bus: &mut dyn CanBackend,
-    mut on_frame: impl FnMut(&CanFrame),
+    mut on_frame: impl FnMut(&CanFrame, u64),
 ) -> Result<usize, CliError> {
     let mut n = 0;
     while let Some(rx) = bus
         .try_recv()
         .map_err(|e| CliError::Failed(anyhow::anyhow!("CAN receive: {e}")))?
     {
-        on_frame(&rx.frame);
+        on_frame(&rx.frame, stamp_us(rx.timestamp));
         n += 1;
     }
     Ok(n)

@@ -225,8 +225,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         }
         if !lockstep {
             let now_ns = aea_rt::os::monotonic_ns();
-            crate::cmd::node::drain(bus.as_mut(), |f| {
-                node.receive(k, f);
+            crate::cmd::node::drain_stamped(bus.as_mut(), |f, t_us| {
+                node.receive_at(k, t_us, f);
                 if let Some(t) = tracker.as_mut() {
                     t.on_frame(f, now_ns);
                 }

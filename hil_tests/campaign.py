@@ -612,6 +612,10 @@ def _in_range(msg, data) -> str:
 # cases before it have ended (each waits at least 0.4 s after its fault) and their latches
 # have opened.
 GUARD_WARMUP_S = 3.0
+# A command frame stamped this close before a card's state frame may be counted in that
+# state frame or in the next (`refused_by_plant`): the plant publishes a frame's state
+# before it drains the bus, drains every 1 ms.
+REPORT_AMBIGUITY_S = 0.002
 
 
 def receiver_model(rig, cmd_msg: str, t0: float, t1: float, warmup_s: float = GUARD_WARMUP_S,
@@ -666,14 +670,23 @@ def refused_by_plant(cmd_msg: str, at_least: int = 1):
         n, t0, t1 = plant_refusals(rig, cmd_msg, a - 0.05, b)
         if n is None:
             return [f"no {k.REJECT_COUNTERS[cmd_msg][0]} frames to read the plant's refusals from"]
-        refused, _ = receiver_model(rig, cmd_msg, t0, t1)
+        both, _ = receiver_model(rig, cmd_msg, t0 - REPORT_AMBIGUITY_S, t1)
+        refused = [r for r in both if r[0] > t0]
+        # Frames just before the first or the last state frame: the plant may report them
+        # in that state frame or the next one (the EMS's command wins arbitration over
+        # the card's state frame of the same plant frame, which the plant built before
+        # it drained the bus).
+        before0 = sum(1 for r in both if r[0] <= t0)
+        before1 = sum(1 for r in refused if r[0] > t1 - REPORT_AMBIGUITY_S)
         by = {}
         for _, st in refused:
             by[st] = by.get(st, 0) + 1
-        rig.notes.append(f"plant refused {n} {cmd_msg}; the bus model {len(refused)} {by}")
+        amb = f" (+{before0}/-{before1} at the window's edges)" if before0 or before1 else ""
+        rig.notes.append(f"plant refused {n} {cmd_msg}; the bus model {len(refused)}{amb} {by}")
         errs = []
-        if n != len(refused):
-            errs.append(f"the plant refused {n} {cmd_msg} frames, the receiver model on the bus {len(refused)} {by}")
+        if not len(refused) - before1 <= n <= len(refused) + before0:
+            errs.append(f"the plant refused {n} {cmd_msg} frames, the receiver model on the bus "
+                        f"{len(refused)}{amb} {by}")
         # The spoofer sends at a wall-clock rate: under emulation (rig.time_scale > 1) its
         # window holds proportionally fewer frames. Where the test equipment itself could not
         # keep its rate (Python under QEMU's emulation sends 25-40 of 100 frames a second),

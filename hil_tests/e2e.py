@@ -80,7 +80,8 @@ class GuardedReceiver:
 
     - a good-CRC frame less than half a cycle after the last frame of the sequence is
       'TOO_EARLY'; a counter that advanced by d >= 2 sooner than (d - 1/2) cycles is
-      'COUNTER_AHEAD' (neither enters the sequence);
+      'COUNTER_AHEAD', unless it follows a too-early frame's counter half a cycle after it
+      (a sender catching up after a stall); neither enters the sequence;
     - a repeat, a wrong sequence, a too-early frame or a counter ahead are evidence; two
       within BREAK_WINDOW_US, or a repeat within half a cycle of the last frame, are a
       detection: `degraded`, and with `latch` every frame is 'LATCHED' until a good
@@ -100,6 +101,7 @@ class GuardedReceiver:
     def __init__(self, data_id: int, cycle_us: int, latch: bool = True, max_delta: int = MAX_DELTA_COUNTER):
         self.data_id, self.cycle_us, self.latch, self.max_delta = data_id, max(1, int(cycle_us)), latch, max_delta
         self.last: tuple[int, int] | None = None  # (counter, t_us) of the sequence's last frame
+        self.early: tuple[int, int] | None = None  # the latest too-early frame ahead by <= max_delta
         self.last_evidence: int | None = None
         self.latched = self.degraded = self.suspects_last = False
         self.detections = 0
@@ -130,17 +132,21 @@ class GuardedReceiver:
                 self._evidence(t, early)
                 return "REPEATED"
             if early:
+                if d <= self.max_delta:
+                    self.early = (c, t)
                 self._evidence(t)
                 return "TOO_EARLY"
             if d > self.max_delta:
-                self.last = (c, t)
+                self.last, self.early = (c, t), None
                 self._evidence(t)
                 return "WRONG_SEQUENCE"
-            if gap < self.min_gap_us(d):
+            catching_up = (self.early is not None and (self.early[0] + 1) % COUNTER_MODULO == c
+                           and t - self.early[1] >= self.min_gap_us(1))
+            if gap < self.min_gap_us(d) and not catching_up:
                 self._evidence(t)
                 return "COUNTER_AHEAD"
             status = "OK" if d == 1 else "OK_SOME_LOST"
-        self.last = (c, t)
+        self.last, self.early = (c, t), None
         if self.degraded:
             if self.last_evidence is not None and t - self.last_evidence < QUIET_US:
                 return "LATCHED" if self.latched else status

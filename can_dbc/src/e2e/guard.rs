@@ -17,7 +17,9 @@
 //! 2. **Counter ahead of time.** A counter that advanced by `d` (2 <= d <= max delta,
 //!    Profile 11's `OkSomeLost`) is refused unless `d - 1` frames can have been lost in
 //!    the time since: it must come at least `(d - 1/2)` cycles after the last one
-//!    ([`GuardVerdict::CounterAhead`]).
+//!    ([`GuardVerdict::CounterAhead`]), or half a cycle after a too-early frame whose
+//!    counter it follows (a sender that sent two frames back to back after a stall is
+//!    on time again with its next one).
 //! 3. **Two sequences.** A repeated counter, a wrong sequence, a counter ahead of time and
 //!    a too-early frame are each *evidence* of a second sender. Two pieces of evidence
 //!    within [`BREAK_WINDOW_US`] (a counter that jumps away and back, a frame refused
@@ -100,6 +102,9 @@ pub struct E2eGuard {
     latch: bool,
     /// Counter and arrival time of the last frame taken into the sequence.
     last: Option<(u8, u64)>,
+    /// The latest too-early frame since, whose counter was ahead of the sequence by at
+    /// most the maximum delta (a sender catching up after a stall).
+    early: Option<(u8, u64)>,
     last_evidence_us: Option<u64>,
     latched: bool,
     degraded: bool,
@@ -122,6 +127,7 @@ impl E2eGuard {
             cycle_us: cycle_us.max(1),
             latch,
             last: None,
+            early: None,
             last_evidence_us: None,
             latched: false,
             degraded: false,
@@ -195,16 +201,26 @@ impl E2eGuard {
                     return GuardVerdict::Refused(E2eStatus::Repeated);
                 }
                 if early {
+                    if d <= self.max_delta_counter {
+                        self.early = Some((counter, now_us));
+                    }
                     self.evidence(now_us, false);
                     return GuardVerdict::TooEarly;
                 }
                 if d > self.max_delta_counter {
                     // Profile 11 resynchronises on a wrong sequence.
                     self.last = Some((counter, now_us));
+                    self.early = None;
                     self.evidence(now_us, false);
                     return GuardVerdict::Refused(E2eStatus::WrongSequence);
                 }
-                if gap < self.min_gap_us(d) {
+                // A sender that caught up after a stall sent the frame before this one
+                // too early: this one is on time after it.
+                let catching_up = self.early.is_some_and(|(c, te)| {
+                    (c + 1) % COUNTER_MODULO == counter
+                        && now_us.saturating_sub(te) >= self.min_gap_us(1)
+                });
+                if gap < self.min_gap_us(d) && !catching_up {
                     self.evidence(now_us, false);
                     return GuardVerdict::CounterAhead;
                 }
@@ -216,6 +232,7 @@ impl E2eGuard {
             }
         };
         self.last = Some((counter, now_us));
+        self.early = None;
         if self.degraded {
             let quiet = self
                 .last_evidence_us
@@ -381,6 +398,32 @@ mod tests {
             );
         }
         assert!(!g.degraded());
+    }
+
+    #[test]
+    fn a_sender_catching_up_after_a_stall_is_no_detection() {
+        // Frames 0..5 on time, then a 12 ms stall: 6 and 7 back to back at 72 and 72.3 ms,
+        // 8 on time at 80 ms.
+        let mut g = guard();
+        for n in 0..6 {
+            let (f, t) = real(n);
+            assert!(g.check(&f, t).is_usable());
+        }
+        assert!(g.check(&frame(6, 100), 72_000).is_usable());
+        assert_eq!(g.check(&frame(7, 100), 72_300), GuardVerdict::TooEarly);
+        assert_eq!(
+            g.check(&frame(8, 100), 80_000),
+            GuardVerdict::Accepted(E2eStatus::OkSomeLost)
+        );
+        for n in 9..60 {
+            let (f, t) = real(n);
+            assert!(g.check(&f, t).is_usable(), "{n}");
+        }
+        assert!(!g.degraded() && g.detections() == 0);
+        // Without the too-early frame's counter, the same 8 is ahead of time.
+        let mut g = guard();
+        assert!(g.check(&frame(6, 100), 72_000).is_usable());
+        assert_eq!(g.check(&frame(8, 100), 80_000), GuardVerdict::CounterAhead);
     }
 
     #[test]

@@ -598,3 +598,16 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod size {
+    extern crate std;
+    /// The state one receiver keeps (printed for `can_dbc/README.md`:
+    /// `cargo test -p can_dbc --lib guard_size -- --nocapture`).
+    #[test]
+    fn guard_size() {
+        let n = core::mem::size_of::<super::E2eGuard>();
+        std::println!("size_of::<E2eGuard>() = {n} bytes");
+        assert!(n <= 96, "{n}");
+    }
+}

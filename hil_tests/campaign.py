@@ -1235,7 +1235,8 @@ def campaign(rig: Rig, cases, baseline_s: float = 2.0,
 def _plant_json(out):
     try:
         p = json.loads((out / "plant.json").read_text())
-        return {key: p.get(key) for key in ("commands_accepted", "commands_rejected", "watchdog_trips")}
+        return {key: p.get(key) for key in ("commands_accepted", "commands_rejected", "watchdog_trips",
+                                            "commands_masquerades_detected")}
     except (OSError, ValueError):
         return None
 

@@ -53,6 +53,10 @@ NODE_CASES = [c.name for c in campaign.CASES_B]
 HUB_ONLY = {
     "spoof_heartbeat_during_bus_off": "needs BUS_OFF_NODE of the EMS, a fault the hub's FIU applies",
     "hostile_lines": "raw socketcand TCP clients: a protocol of the hub, not of a kernel bus",
+    **{c.name: "a flood at 1 kHz or back to back, or a reaction within 1.5 ms of the EMS's frame: more than "
+               "python keeps under the VM's software emulation (25-40 of 100 frames a second); run on the hub"
+       for c in campaign.CASES_A
+       if c.name.startswith(("spoof_ips_cmd_frozen_", "spoof_ips_cmd_continue_counter", "spoof_ips_cmd_replay"))},
 }
 VM_CASES = PLANT_CASES + SPOOF_CASES + NODE_CASES
 

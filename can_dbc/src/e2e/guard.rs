@@ -23,10 +23,18 @@
 //! 3. **Two sequences.** A repeated counter, a wrong sequence, a counter ahead of time and
 //!    a too-early frame are each *evidence* of a second sender. Two pieces of evidence
 //!    within [`BREAK_WINDOW_US`] (a counter that jumps away and back, a frame refused
-//!    beside an accepted one) are a **detection**: the channel is degraded and, for a
-//!    command channel (`latch`), latched: its frames are refused
-//!    ([`GuardVerdict::Latched`]) and the application keeps its last good command.
-//!    A single jump (a sender restarted, frames lost) is no detection.
+//!    beside an accepted one), or a repeat of the last counter within half a cycle of
+//!    it (nothing a single sender does), are a **detection**: the channel is degraded
+//!    and, for a command channel (`latch`), latched: its frames are refused
+//!    ([`GuardVerdict::Latched`]) and the application keeps its last good command
+//!    (the one before the last accepted frame when
+//!    [`E2eGuard::suspects_last_accepted`]). A single jump (a sender restarted, frames
+//!    lost) is no detection.
+//!
+//! What it cannot refuse without authentication: a forged frame with the next counter
+//! that arrives after half a cycle and before the real frame looks like the real one.
+//! The real frame then repeats its counter within half a cycle: the detection follows at
+//! once and the application falls back to the command before it.
 //! 4. **Recovery.** The latch opens on the first in-sequence, on-time frame that comes
 //!    at least [`QUIET_US`] after the last evidence: a quiet time with only the real
 //!    sender.

@@ -37,6 +37,9 @@ pub struct PlantReport {
     pub commands_rejected: u64,
     /// Times the SSPC heartbeat watchdog fell to the safe state.
     pub watchdog_trips: u64,
+    /// Masquerade detections of the command receivers (`can_dbc::e2e::guard`): each
+    /// latched its channel on the last good command for the quiet time.
+    pub commands_masquerades_detected: u64,
     /// The test-phase figures of the one accumulator.
     pub figures: TestFigures,
     /// Residual of the trim (infinity norm of the derivatives), if trimmed.

@@ -542,6 +542,7 @@ pub fn run(cfg: &RigConfig) -> Result<Summary, HarnessError> {
         commands_rejected: plant.commands_rejected,
         ems_frames_missing: plant.ems_frames_missing,
         watchdog_trips: plant.watchdog_trips,
+        commands_masquerades_detected: plant.commands_masquerades_detected,
     });
     summary.node_exits = node_exits;
     let ct = match &cyclictest {

@@ -41,6 +41,8 @@ pub struct CanSummary {
     pub ems_frames_missing: u64,
     /// SSPC heartbeat watchdog trips.
     pub watchdog_trips: u64,
+    /// Masquerade detections of the plant's command receivers (a second sender).
+    pub commands_masquerades_detected: u64,
 }
 
 /// A process of the rig that ended during a run (`aea run --keep-going`).
@@ -309,6 +311,7 @@ mod tests {
             commands_rejected: 0,
             ems_frames_missing: 0,
             watchdog_trips: 0,
+            commands_masquerades_detected: 0,
         });
         s.node_exits = vec![NodeExit {
             process: "ems".into(),

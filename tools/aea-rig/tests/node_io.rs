@@ -239,3 +239,23 @@ fn refused_command_frames_are_counted_per_receiver_and_reported_on_the_bus() {
     tx.frames_due(0, &measurements(), &mut plant);
     assert_eq!(plant_signal(&plant, "SSPC_CabState", "CabCmdRejected"), 2.0);
 }
+
+/// The in-process rig (`aea simulate --ems on`, and the lock-step rig's timing: every frame
+/// on the frame that carries it): the guards never refuse the real senders, so the
+/// commands and inputs are exactly the ones Profile 11 alone passed.
+#[test]
+fn the_guards_never_refuse_the_real_senders_in_lockstep_timing() {
+    use aea_rig::inproc::{EmsNode, InProcessRig};
+    use plant_emulator::ports::{Commands, Controller};
+    let node = EmsNode::new(EmsConfig::default(), 10_000).unwrap();
+    let mut rig = InProcessRig::new(PlantContext::default(), node);
+    let m = measurements();
+    let mut cmd = Commands::default();
+    for k in 0..30_000u64 {
+        rig.on_frame(k, k as f64 * 1e-3, &m, &mut cmd);
+    }
+    let (p, e) = (rig.plant().rx_stats(), rig.ems().rx_stats());
+    assert!(p.accepted > 5_000 && e.accepted > 30_000, "{p:?} {e:?}");
+    assert_eq!((p.rejected, p.masquerades_detected), (0, 0), "{p:?}");
+    assert_eq!((e.rejected, e.masquerades_detected), (0, 0), "{e:?}");
+}

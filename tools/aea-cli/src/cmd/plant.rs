@@ -295,6 +295,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         commands_accepted: rx.accepted,
         commands_rejected: rx.rejected,
         watchdog_trips: rx.watchdog_trips,
+        commands_masquerades_detected: rx.masquerades_detected,
         figures: stats.figures(),
         trim_residual,
         timing,

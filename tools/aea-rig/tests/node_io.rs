@@ -115,9 +115,24 @@ fn ems_frames_become_plant_commands_and_spoofs_are_rejected() {
     spoof[2] = 0;
     spoof[3] = 0;
     rx.on_frame(1, &CanFrame::new(CanId::Standard(0x010), &spoof).unwrap());
+    assert_eq!(rx.stats().masquerades_detected, 0, "a wrong CRC is noise");
     rx.on_frame(2, cab);
     assert_eq!(rx.stats().rejected, 2);
-    assert_eq!(rx.commands(2), c);
+    // The replay repeats the accepted frame's counter 2 ms after it: a second sender.
+    // Either frame may be the forged one, so the cab card falls back to what it held
+    // before the accepted frame (power-up: full supply) and holds it (latched); the
+    // other cards keep their commands.
+    assert_eq!(rx.stats().masquerades_detected, 1);
+    let held = rx.commands(2);
+    for ch in Channel::ALL.into_iter().filter(|c| c.is_commandable()) {
+        let want = if ch.card() == SspcCard::Cab {
+            1.0
+        } else {
+            c.supply_fraction[ch.index()]
+        };
+        assert_eq!(held.supply_fraction[ch.index()], want, "{}", ch.name());
+    }
+    assert_eq!(held.ecs_mode, c.ecs_mode);
 
     // Heartbeat silence beyond the watchdog: the safe state, critical loads untouched
     // (they are not in the commands at all), ECS mode held.
@@ -223,4 +238,24 @@ fn refused_command_frames_are_counted_per_receiver_and_reported_on_the_bus() {
     plant.clear();
     tx.frames_due(0, &measurements(), &mut plant);
     assert_eq!(plant_signal(&plant, "SSPC_CabState", "CabCmdRejected"), 2.0);
+}
+
+/// The in-process rig (`aea simulate --ems on`, and the lock-step rig's timing: every frame
+/// on the frame that carries it): the guards never refuse the real senders, so the
+/// commands and inputs are exactly the ones Profile 11 alone passed.
+#[test]
+fn the_guards_never_refuse_the_real_senders_in_lockstep_timing() {
+    use aea_rig::inproc::{EmsNode, InProcessRig};
+    use plant_emulator::ports::{Commands, Controller};
+    let node = EmsNode::new(EmsConfig::default(), 10_000).unwrap();
+    let mut rig = InProcessRig::new(PlantContext::default(), node);
+    let m = measurements();
+    let mut cmd = Commands::default();
+    for k in 0..30_000u64 {
+        rig.on_frame(k, k as f64 * 1e-3, &m, &mut cmd);
+    }
+    let (p, e) = (rig.plant().rx_stats(), rig.ems().rx_stats());
+    assert!(p.accepted > 5_000 && e.accepted > 30_000, "{p:?} {e:?}");
+    assert_eq!((p.rejected, p.masquerades_detected), (0, 0), "{p:?}");
+    assert_eq!((e.rejected, e.masquerades_detected), (0, 0), "{e:?}");
 }

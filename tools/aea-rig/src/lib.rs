@@ -127,7 +127,7 @@ mod tests {
             assert_eq!(u64::from(m.cycle_time_ms) % SYNC_FRAMES, 0, "{}", m.name);
         }
         assert!(plant_ids_due(1).is_empty() && ems_ids_due(5).is_empty());
-        assert_eq!(ems_ids_due(0).len(), 5);
+        assert_eq!(ems_ids_due(0).len(), 6); // the commands, the heartbeat, EMS_Status, EMS_Limit
         assert_eq!(ems_ids_due(10).len(), 2);
     }
 }

@@ -8,7 +8,12 @@
 - `aea_hil.contract`: ids, fault kinds and value tables read from `aea.dbc` with cantools;
 - `aea_hil.process.AeaRun`: the `aea run` process and its standard-input interface;
 - `aea_hil.pytest_plugin`: the `rig` fixture (entry point `pytest11`, loaded by pytest);
-- `aea_hil.sweep`: a study (`aea sweep`) on a Dask cluster.
+- `aea_hil.sweep`: a study (`aea sweep`) on a Dask cluster;
+- `aea_hil.campaign`, `aea_hil.faultrig`, `aea_hil.e2e`: the fault campaign (cases, criteria,
+  runner), its rig and its E2E Profile 11 model; `aea_hil.schedule`: seeded random fault
+  schedules from its cases; `aea_hil.soak` (`python -m aea_hil.soak`): the hour-long
+  real-time soak; `aea_hil.fault_study` (`python -m aea_hil.fault_study`): the campaign as a
+  sharded study with a JUnit report.
 
 The rig itself is the `aea` binary (built from the Rust workspace); this package drives it.
 Set `AEA` to the binary's path, or put `aea` on the PATH.

@@ -1013,6 +1013,20 @@ def run_case(rig: Rig, case: Case) -> Result:
     else:
         rig.sleep_until(t_end + 0.4)
     t_to = rig.now()
+    judge_case(rig, case, t_inj, t_end, t_to, res)
+    res.errors += rig.exited()
+    res.passed = not res.errors
+    return res
+
+
+def judge_case(rig: Rig, case: Case, t_inj: float, t_end: float, t_to: float, res: Result | None = None) -> Result:
+    """The criteria of `case` over the frames the rig has (live, or recorded and put into a
+    rig that never started): the fault injected at `t_inj`, lifted at `t_end`, judged up to
+    `t_to` (rig clock). The processes' state is `run_case`'s (`rig.exited()`)."""
+    if res is None:
+        res = Result(case.name, case.what, detect_by=case.detect_by, injected=rig.rel(t_inj),
+                     fault_end=rig.rel(t_end))
+        rig.notes, rig.case_info = res.notes, getattr(rig, "case_info", {}) or {}
     res.end = t_to
     if case.detect is not None:
         d, err = _guarded("detection", case.detect, rig, t_inj, t_to)
@@ -1040,7 +1054,6 @@ def run_case(rig: Rig, case: Case) -> Result:
     if case.check is not None:
         errs, err = _guarded("check", case.check, rig, t_inj, t_end, t_to)
         res.errors += [err] if err else errs
-    res.errors += rig.exited()
     res.passed = not res.errors
     return res
 

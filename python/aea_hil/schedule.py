@@ -89,11 +89,12 @@ def case_of(entry: Entry) -> Case:
     return stretched(by_name(entry.case), entry.duration_s)
 
 
-def draw(seed: int, n: int | None = None, span_s: float | None = None, gap_s: tuple[float, float] = (10.0, 50.0),
+def draw(seed: int, n: int | None = None, span_s: float | dict[str, float] | None = None,
+         gap_s: tuple[float, float] = (10.0, 50.0),
          first_s: float = 5.0, scenarios: tuple[str, ...] = ("",), cases: list[Case] | None = None) -> list[Entry]:
-    """A schedule of `n` faults (or as many as start before `span_s`), per scenario in
-    `scenarios` (each its own sequence from `first_s`, the entries of all of them in one
-    index order): case drawn uniformly from `pool(cases)`, duration uniformly in [1,
+    """A schedule of `n` faults (or as many as start before `span_s`: one figure, or one per
+    scenario), per scenario in `scenarios` (each its own sequence from `first_s`, the
+    entries of all of them in one index order): case drawn uniformly from `pool(cases)`, duration uniformly in [1,
     STRETCH_MAX] times the case's own (0.1 s steps; FIXED_DURATION cases keep theirs), the
     next start after this fault's end, the case's recovery time and a gap drawn uniformly
     in `gap_s`. The same arguments give the same schedule."""
@@ -109,7 +110,8 @@ def draw(seed: int, n: int | None = None, span_s: float | None = None, gap_s: tu
     for scen in scenarios:
         t = first_s
         count = 0
-        while (n is None or count < n) and (span_s is None or t < span_s):
+        span = span_s.get(scen) if isinstance(span_s, dict) else span_s
+        while (n is None or count < n) and (span is None or t < span):
             case = rng.choice(choices)
             spec = case.inject.spec
             if case.name in FIXED_DURATION:

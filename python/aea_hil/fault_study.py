@@ -162,7 +162,16 @@ def run_shard(entries, scenarios: dict[str, pathlib.Path], out: pathlib.Path, ae
                 log(f"{e.id}: {'PASS' if res.passed else 'FAIL ' + '; '.join(res.errors)}")
         finally:
             rec = rig.stop()
+        from .faultrig import candump_slice
         from .soak import recorder_failures
+
+        for e in todo:  # the candump slice of each failing case (DIR/failed_cases/<id>.log)
+            p = out / "cases" / f"{e.id}.json"
+            r = json.loads(p.read_text())["result"] if p.exists() else None
+            if r and not r["passed"] and r.get("injected") is not None:
+                a = rig.t0 + r["injected"]
+                candump_slice(rig.out / "can.log", a - 0.5, (r.get("end") or a + e.duration_s + 5.0) + 0.5,
+                              out / "failed_cases" / f"{e.id}.log")
 
         _write_json(out / "rigs" / f"{stem}-{tag}.json",
                     {"scenario": stem, "recorder": rec, "failures": recorder_failures(rec),

@@ -31,7 +31,7 @@ hub carried may be missing from the recording.
   (its FIU_FaultAck as the case expects) and judged by its case's criteria.
 - The files: `DIR/soak.json` (configuration, schedule with each fault's result, samples,
   verdict) and `DIR/soak.md` (the table of the samples and the verdict); the run's own
-  files in `DIR/run/`.
+  files in `DIR/run/`; the candump slice of each failing fault in `DIR/failed_cases/`.
 
 Exit status 0 when every check holds, 1 when one fails, 2 on bad input.
 """
@@ -357,6 +357,13 @@ def run_soak(aea: str, out: pathlib.Path, minutes: float, seed: int = 1, scenari
         samples.append(sample(t0, rig.run._rig_json(), os.getpid()))  # the end
     finally:
         rec = rig.stop()
+    from .faultrig import candump_slice
+
+    for f in faults:  # the candump slice of each failing fault, as the campaign leaves them
+        if not f["passed"] and f["started_s"] is not None:
+            a = t0 + f["started_s"]
+            candump_slice(out / "run" / "can.log", a - 0.5, a + f["duration_s"] + 5.0,
+                          out / "failed_cases" / f"{f['id']}.log")
     with open(out / "run" / "trace.csv") as f:
         columns = len(f.readline().split(","))
     period = float(tomllib.loads(scen_path.read_text()).get("timing", {}).get("trace_period_s", 0.1))
@@ -374,6 +381,7 @@ def run_soak(aea: str, out: pathlib.Path, minutes: float, seed: int = 1, scenari
                     "ref_s": ref_s, "gap_s": list(gap_s), "rss_margin": rss_margin, "rss_slack_kb": rss_slack_kb,
                     "rt_priority": rt_priority},
         "rig": {"scenario": str(scen_path), "test_start_s": test_start, "until_s": end_s, "shm": info.get("shm"),
+                "t0": t0,  # the rig's start, epoch s: the times above are relative to it
                 "run_dir": str(out / "run"), "rig_json": info},
         "criterion": (f"per process, from the first sample at or after {ref_s:g} s to the last: RSS within "
                       f"max({100 * rss_margin:g} %, {rss_slack_kb} kB) of the reference (the supervisor plus its "

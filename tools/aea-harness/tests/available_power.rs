@@ -14,7 +14,7 @@
 //!   means: "for the best strategy"); the paper's logic cycles above its threshold by design.
 
 use aea_harness::simulate::{SimulateOptions, Simulated, simulate};
-use plant_emulator::record::trace::{Row, column};
+use plant_emulator::record::trace::{COLUMNS, Row, column};
 use plant_emulator::scenario::{LimitKind, Scenario};
 use std::path::{Path, PathBuf};
 
@@ -24,6 +24,14 @@ const LIMIT_ONE_GEN_KW: f64 = 105.0;
 const RATING_KW: f64 = 160.0;
 
 fn engine_out() -> Scenario {
+    let sheddable = COLUMNS
+        .iter()
+        .filter(|c| c.ends_with("_supply_cmd"))
+        .count();
+    assert_eq!(
+        sheddable, 7,
+        "the trace's commanded supply of the sheddable channels"
+    );
     let p: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/engine_out.toml");
     Scenario::load(p).expect("engine_out.toml loads")
 }
@@ -41,19 +49,11 @@ fn col(name: &str) -> usize {
     column(name).unwrap_or_else(|| panic!("trace column {name}"))
 }
 
-const SHEDDABLE_CMDS: [&str; 7] = [
-    "equip_furn_supply_cmd",
-    "int_lights_supply_cmd",
-    "ife_supply_cmd",
-    "ips_parting_supply_cmd",
-    "ips_zone1_supply_cmd",
-    "ips_zone2_supply_cmd",
-    "ips_zone3_supply_cmd",
-];
-
 /// Any sheddable channel below full supply or the ECS below FULL in this row.
 fn shedding(r: &Row) -> bool {
-    SHEDDABLE_CMDS.iter().any(|c| r[col(c)] < 1.0) || r[col("ecs_mode_cmd")] > 0.0
+    // The commanded supply fractions of the seven sheddable channels (`*_supply_cmd`).
+    let cmds = COLUMNS.iter().filter(|c| c.ends_with("_supply_cmd"));
+    cmds.map(|c| col(c)).any(|k| r[k] < 1.0) || r[col("ecs_mode_cmd")] > 0.0
 }
 
 fn test_phase<'a>(sim: &'a Simulated, scen: &Scenario) -> impl Iterator<Item = &'a Row> + 'a {

@@ -45,7 +45,7 @@ from typing import Callable
 
 from . import contract as k
 from .contract import CAB, ESS, ID, IPS, AckStatus, Applier, Channel, FaultKind
-from .e2e import COUNTER_MODULO, USABLE, GuardedReceiver, Receiver, counter_of, e2e_protect, stamp_us
+from .e2e import COUNTER_MODULO, QUIET_US, USABLE, GuardedReceiver, Receiver, counter_of, e2e_protect, stamp_us
 from .faultrig import Rig, candump_slice
 
 # Where `write_table` and the failing cases' candump slices go (hil_tests sets its
@@ -1217,7 +1217,12 @@ def run_case(rig: Rig, case: Case) -> Result:
             time.sleep(0.1)
         rig.sleep_until(min(rig.now() + 0.2, limit))
     else:
-        rig.sleep_until(t_end + 0.4)
+        # Recovered means the receivers' guard has let go too: a channel it latched opens
+        # on the first good frame QUIET_US after the last evidence. The next case must not
+        # start inside that latch (seen in a CI trial: the case after the back-to-back
+        # flood began 0.49 s after it, with the IPS card still latched, and its mechanism
+        # check compared a latched card with a fresh one).
+        rig.sleep_until(t_end + max(0.4, QUIET_US / 1e6 + 0.2))
     t_to = rig.now()
     judge_case(rig, case, t_inj, t_end, t_to, res)
     res.errors += rig.exited()

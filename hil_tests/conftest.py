@@ -22,6 +22,17 @@ if not TARGET_DIR.is_absolute():
     TARGET_DIR = REPO / TARGET_DIR
 
 
+def skip_unless_realtime_possible(who: str):
+    """Skips the calling test, with the reason, unless the rig can run in real time here:
+    root (SCHED_FIFO, mlockall) and SCHED_FIFO on the platform. `who` says what needs it."""
+    if os.geteuid() != 0:
+        pytest.skip(f"{who} in real time: needs root (SCHED_FIFO, mlockall)")
+    try:
+        os.sched_get_priority_max(os.SCHED_FIFO)
+    except (AttributeError, OSError):
+        pytest.skip("no SCHED_FIFO on this platform")
+
+
 def _binary(path: pathlib.Path, build_args: list[str]) -> pathlib.Path:
     """A built binary; built with cargo first when missing (the Makefile builds them all)."""
     if not path.exists():

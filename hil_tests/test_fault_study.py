@@ -18,6 +18,7 @@ import junitparser
 import pytest
 
 import campaign
+from conftest import skip_unless_realtime_possible
 from aea_hil import contract as k
 from aea_hil import fault_study, schedule
 from aea_hil.e2e import e2e_protect
@@ -149,20 +150,11 @@ def test_the_junit_report_lists_every_case_and_marks_failures(tmp_path):
     assert "| paper-0001-drop_epgs_status | paper | drop_epgs_status |" in table and "not detected" in table
 
 
-def _skip_unless_realtime_possible():
-    if os.geteuid() != 0:
-        pytest.skip("the study runs rigs in real time: needs root (SCHED_FIFO, mlockall)")
-    try:
-        os.sched_get_priority_max(os.SCHED_FIFO)
-    except (AttributeError, OSError):
-        pytest.skip("no SCHED_FIFO on this platform")
-
-
 @pytest.mark.realtime
 @pytest.mark.campaign
 def test_a_small_study_in_two_shards(aea_bin, tmp_path):
     """Four faults on the paper mission, in two shards (one real-time rig each), merged."""
-    _skip_unless_realtime_possible()
+    skip_unless_realtime_possible("the study runs rigs")
     args = ["--scenario", REPO / "scenarios" / "paper.toml", "--per-scenario", 4, "--gap-s", 1, 3, "--seed", 11,
             "--aea", aea_bin]
     full = _cli("--list", *args, check_rc=0).stdout.split()

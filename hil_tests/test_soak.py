@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import subprocess
 import sys
 
 import pytest
 
 from aea_hil import soak
+from conftest import skip_unless_realtime_possible
 
 REPO = __import__("pathlib").Path(__file__).resolve().parent.parent
 
@@ -102,18 +102,9 @@ def test_the_recorder_check_fails_on_a_missing_frame():
     assert soak.recorder_failures(bad) == ["recorder: can.log 99 lines, hub carried 100 frames, recorded 100"]
 
 
-def _skip_unless_realtime_possible():
-    if os.geteuid() != 0:
-        pytest.skip("the soak runs the rig in real time: needs root (SCHED_FIFO, mlockall)")
-    try:
-        os.sched_get_priority_max(os.SCHED_FIFO)
-    except (AttributeError, OSError):
-        pytest.skip("no SCHED_FIFO on this platform")
-
-
 @pytest.mark.realtime
 def test_a_one_minute_soak_passes_its_checks(aea_bin, tmp_path):
-    _skip_unless_realtime_possible()
+    skip_unless_realtime_possible("the soak runs the rig")
     out = tmp_path / "soak"
     r = subprocess.run([sys.executable, "-m", "aea_hil.soak", "--minutes", "1", "--sample-s", "10", "--ref-s", "20",
                         "--gap-s", "2", "6", "--seed", "3", "--aea", str(aea_bin),

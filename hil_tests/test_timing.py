@@ -28,7 +28,7 @@ import time
 import can
 import pytest
 
-from conftest import REPO, TARGET_DIR
+from conftest import REPO, TARGET_DIR, skip_unless_realtime_possible
 from aea_hil.contract import ID
 
 FRAME_US = 1000.0
@@ -76,12 +76,7 @@ def aea_rt_bin() -> pathlib.Path:
 
 
 def _skip_unless_realtime_possible():
-    if os.geteuid() != 0:
-        pytest.skip("timing tests need root (SCHED_FIFO, mlockall)")
-    try:
-        os.sched_get_priority_max(os.SCHED_FIFO)
-    except (AttributeError, OSError):
-        pytest.skip("no SCHED_FIFO on this platform")
+    skip_unless_realtime_possible("the timing tests run the rig")
     if subprocess.run(["which", "cyclictest"], capture_output=True).returncode != 0:
         pytest.skip("cyclictest (Debian rt-tests) not installed: make deps")
 

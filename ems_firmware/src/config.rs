@@ -453,27 +453,24 @@ impl EmsConfig {
         }
     }
 
-    /// The limit on the total power in force with `capability` as received: see
-    /// [`LimitRule`]. A capability the firmware cannot use (not healthy, not finite,
+    /// The limit on the total power in force with `capability` as received, kW, and
+    /// whether it follows the generation (the rule's fraction of a usable capability):
+    /// see [`LimitRule`]. A capability the firmware cannot use (not healthy, not finite,
     /// negative, or above [`Self::channel_power_max_kw`] times the generators on
     /// line) gives `threshold_kw`.
-    pub fn limit_kw(&self, capability: &crate::GenerationCapability) -> f32 {
+    pub fn limit(&self, capability: &crate::GenerationCapability) -> (f32, bool) {
         match self.limit_rule {
-            LimitRule::Fixed => self.threshold_kw,
-            LimitRule::FractionOfAvailable { fraction } => {
-                if self.capability_usable(capability) {
-                    fraction * capability.available_kw
-                } else {
-                    self.threshold_kw
-                }
+            LimitRule::FractionOfAvailable { fraction } if self.capability_usable(capability) => {
+                (fraction * capability.available_kw, true)
             }
+            _ => (self.threshold_kw, false),
         }
     }
 
-    /// Whether [`Self::limit_kw`] can use `c`: healthy, finite, not negative, at most
+    /// Whether [`Self::limit`] can use `c`: healthy, finite, not negative, at most
     /// [`Self::channel_power_max_kw`] per generator on line, and no power without a
     /// generator on line.
-    pub fn capability_usable(&self, c: &crate::GenerationCapability) -> bool {
+    fn capability_usable(&self, c: &crate::GenerationCapability) -> bool {
         let most = self.channel_power_max_kw * f32::from(c.generators_online.max(1));
         c.health.is_ok()
             && c.available_kw.is_finite()

@@ -33,7 +33,7 @@ pub(crate) struct EcsContext<'a> {
     pub now_us: u64,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
-    /// The limit on the total power in force (kW; [`EmsConfig::limit_kw`]).
+    /// The limit on the total power in force (kW; [`EmsConfig::limit`]).
     pub limit_kw: f32,
     /// What idle systems that are off would add on switching on (kW; predictive only).
     pub pending_kw: f32,

@@ -123,7 +123,7 @@ impl Ems {
         let horizon_s = cfg.overload_horizon_us as f32 * 1e-6;
         let projected = est.power_kw + rising * horizon_s;
         // The limit in force: it follows the generation on line (config::LimitRule).
-        let limit_kw = cfg.limit_kw(&inputs.capability);
+        let (limit_kw, limit_follows_generation) = cfg.limit(&inputs.capability);
         let overload = est.power_kw > limit_kw || projected > limit_kw;
         let (predicted_kw, shed_wanted) = match cfg.strategy {
             Strategy::PaperThreshold => (projected, overload),
@@ -236,10 +236,7 @@ impl Ems {
                 power_kw: est.power_kw,
                 rate_kw_per_s: est.rate_kw_per_s,
                 limit_kw,
-                limit_follows_generation: matches!(
-                    cfg.limit_rule,
-                    crate::LimitRule::FractionOfAvailable { .. }
-                ) && cfg.capability_usable(&inputs.capability),
+                limit_follows_generation,
                 limit_gens_online: inputs.capability.generators_online,
                 sspc_switchings: self.shedder.switchings(),
                 ecs_mode_changes: self.ecs.changes(),

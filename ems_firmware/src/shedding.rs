@@ -25,7 +25,7 @@ pub(crate) struct ShedContext<'a> {
     pub power_kw: f32,
     /// Predicted power over the strategy's horizon (kW).
     pub predicted_kw: f32,
-    /// The limit on the total power in force (kW; [`EmsConfig::limit_kw`]).
+    /// The limit on the total power in force (kW; [`EmsConfig::limit`]).
     pub limit_kw: f32,
     /// Shedding is wanted (overload, measured or predicted).
     pub shed_wanted: bool,

@@ -454,36 +454,27 @@ mod tests {
         // arrives after half a cycle and before the real frame looks like the real one.
         // The real frame then repeats its counter less than half a cycle later: a
         // detection at once, and the application falls back to the command before.
-        let mut g = guard();
-        let mut forged_ok = 0;
-        for n in 0..40 {
-            let (f, t) = real(n);
-            g.check(&f, t);
-            if n % 10 == 5 {
-                forged_ok += usize::from(
-                    g.check(&frame(((n + 1) % 15) as u8, 0), t + 6_000)
-                        .is_usable(),
-                );
+        // 40 real frames, a forged one 6 ms after every tenth: how many are accepted.
+        let forged_accepted = |g: &mut E2eGuard| {
+            let mut ok = 0;
+            for n in 0..40 {
+                let (f, t) = real(n);
+                g.check(&f, t);
+                if n % 10 == 5 {
+                    let forged = frame(((n + 1) % 15) as u8, 0);
+                    ok += usize::from(g.check(&forged, t + 6_000).is_usable());
+                }
             }
-        }
-        assert_eq!(forged_ok, 1);
+            ok
+        };
+        let mut g = guard();
+        assert_eq!(forged_accepted(&mut g), 1);
         assert!(g.degraded() && g.detections() == 1 && g.suspects_last_accepted());
         // A receiver without the immediate rule for a repeat within half a cycle needs
         // a second piece of evidence, and lets a second such frame through.
         let mut g = guard();
         g.immediate_early_repeat = false;
-        let mut forged_ok = 0;
-        for n in 0..40 {
-            let (f, t) = real(n);
-            g.check(&f, t);
-            if n % 10 == 5 {
-                forged_ok += usize::from(
-                    g.check(&frame(((n + 1) % 15) as u8, 0), t + 6_000)
-                        .is_usable(),
-                );
-            }
-        }
-        assert_eq!(forged_ok, 2);
+        assert_eq!(forged_accepted(&mut g), 2);
     }
 
     fn jittered(n: u64, jitter_permille: i64) -> u64 {
